@@ -1,0 +1,70 @@
+# The one way to build, test, bench and lint tactile. README and .ci/run call these.
+SHELL := /bin/bash
+.SHELLFLAGS := -euo pipefail -c
+.DEFAULT_GOAL := help
+
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+# Bumped whenever py/requirements-dev.txt changes meaning, so `make venv` reinstalls.
+VENV_STAMP := $(VENV)/.tactile-deps-$(shell sha256sum py/requirements-dev.txt 2>/dev/null | cut -c1-12)
+
+.PHONY: help
+help:
+	@echo "make demo        run gatewayd on the shipped edge.toml with simulated operator and robot peers"
+	@echo "make test        everything CI checks: fmt, clippy, docs, cargo tests, the Python wheel and pytest"
+	@echo "make lint        cargo fmt --check and clippy with -D warnings"
+	@echo "make bench       criterion latency benches (cargo bench)"
+	@echo "make venv        the project virtualenv with the Python dependencies"
+	@echo "make wheel       build the tactile wheel into the virtualenv (maturin develop --release)"
+
+$(VENV_STAMP): py/requirements-dev.txt
+	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --upgrade pip
+	$(VPY) -m pip install --quiet -r py/requirements-dev.txt
+	rm -f $(VENV)/.tactile-deps-*
+	touch $@
+
+.PHONY: venv
+venv: $(VENV_STAMP)
+
+.PHONY: fmt-check
+fmt-check:
+	cargo fmt --all -- --check
+
+.PHONY: clippy
+clippy:
+	cargo clippy --workspace --all-targets --locked -- -D warnings
+
+.PHONY: lint
+lint: fmt-check clippy
+
+.PHONY: doc
+doc:
+	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+
+.PHONY: cargo-test
+cargo-test:
+	cargo test --workspace --locked
+
+.PHONY: wheel
+wheel: venv
+	if [ -f py/pyproject.toml ]; then \
+	  VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH \
+	    $(VENV)/bin/maturin develop --release --quiet -m py/Cargo.toml; \
+	fi
+
+.PHONY: pytest
+pytest: wheel
+	if [ -d py/tests ]; then $(VPY) -m pytest -q py/tests; fi
+
+.PHONY: test
+test: lint doc cargo-test pytest
+
+.PHONY: bench
+bench:
+	cargo bench --workspace
+
+.PHONY: demo
+demo:
+	cargo run --release --locked -p tactile-gatewayd --bin gatewayd -- --config edge.toml --demo

@@ -1,0 +1,1 @@
+//! Criterion benches for tactile; see the `benches/` targets.

@@ -1,0 +1,1 @@
+//! tactile-gp (under construction)

@@ -1,0 +1,1 @@
+//! tactile-predictor (under construction)

@@ -1,0 +1,1 @@
+//! tactile-sfv (under construction)
