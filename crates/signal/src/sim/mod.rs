@@ -1,0 +1,443 @@
+//! A bilateral (position–force) teleoperation simulator that produces both
+//! sides of the paper's seven tasks, reproducibly from a seed.
+//!
+//! # The loop
+//! Every sample period `T = 1 / rate` (1 ms) each side emits one sample in
+//! the paper's default schema (`p`, `v`, `f` in x, y, z, SI units). The
+//! operator's device sample travels to the robot, the robot's sensed force
+//! travels back, each with the one-way delay `D`. Between samples the physics
+//! runs `substeps` semi-implicit Euler steps of `dt = T / substeps`
+//! (`v ← v + a dt`, then `x ← x + v dt`); commands and forces are held
+//! between arrivals (zero-order hold).
+//!
+//! ## Operator
+//! The intended hand trajectory `x_d(t)` is a chain of minimum-jerk moves
+//! (Flash & Hogan): from `x_0` to `x_1` over `T_m`,
+//!
+//! ```text
+//! x_d(t) = x_0 + (x_1 − x_0) s(τ),  s(τ) = 10τ³ − 15τ⁴ + 6τ⁵,  τ = t / T_m,
+//! ẋ_d(t) = (x_1 − x_0) 30τ²(1 − τ)² / T_m,
+//! ```
+//!
+//! scripted per task (drags along the wall, free horizontal sweeps, taps,
+//! tap-and-hold; amplitudes, durations and press forces drawn from the seed).
+//! To press with force `F` the operator aims `d = F (1/K_h + 1/K_p + 1/K_w)`
+//! beyond the surface: hand, controller and contact act as springs in series.
+//! Physiological tremor `ξ(t)` (a two-pole resonator driven by white noise,
+//! centre frequency drawn in 8–12 Hz, RMS amplitude configurable) is added to
+//! the intent. The hand holding the device is an impedance that the rendered
+//! force pushes:
+//!
+//! ```text
+//! m_h ẍ_h = K_h (x_d + ξ − x_h) + B_h (ẋ_d − ẋ_h) + F_render.
+//! ```
+//!
+//! ## Device (Novint-Falcon-like)
+//! A cube workspace `|x_k| ≤ L` with inelastic mechanical stops; positions
+//! reported as integer multiples of the encoder quantum `q`,
+//! `p = q · round(x_h / q)`; velocity from the differentiated quantised
+//! position through a first-order low-pass (`v_n = α v_{n−1} + (1 − α)(p_n −
+//! p_{n−1}) / T`, `α = exp(−2π f_c T)`); the rendered force is the received
+//! robot force times a gain, saturated in magnitude at the device's maximum.
+//!
+//! ## Robot
+//! A point mass `m_r` with viscous damping `b_r` under a PD controller
+//! tracking the delayed device position and velocity `(p_c, v_c)`:
+//!
+//! ```text
+//! m_r ẍ_r = K_p (p_c − x_r) + K_d (v_c − ẋ_r) − b_r ẋ_r + F_env.
+//! ```
+//!
+//! ## Environment
+//! A floor (normal `+z`) and a wall (normal `−y`) at "maximum stiffness".
+//! For a surface with unit normal `n` (pointing into free space) and
+//! penetration depth `δ > 0`, the contact force is a spring–damper clipped so
+//! that it only pushes, plus Coulomb friction on the tangential velocity
+//! `v_t`, regularised below the stick velocity `v_s`:
+//!
+//! ```text
+//! F_n = max(0, K_w δ − B_w (n · ẋ)),
+//! F   = F_n n − μ F_n v_t / max(|v_t|, v_s),
+//! ```
+//!
+//! and zero when not penetrating. The sensor reports `F` plus white noise,
+//! with readings below a deadband reported as zero.
+//!
+//! ## Output
+//! A [`Simulation`]: the operator rows (device `p`, `v`, rendered `f`), the
+//! robot rows (robot `p`, `v`, sensed `f`), and the ground truth the sensors
+//! hide ([`GroundTruth`]: intent, noise-free contact force, which surfaces
+//! are touched). Row `n` is the state at `t_n = n T`.
+//!
+//! ```
+//! use tactile_signal::{SimConfig, Task, simulate};
+//!
+//! let sim = simulate(Task::TappingMaxStiffnessZ, &SimConfig::default(), 2.0, 7)?;
+//! assert_eq!(sim.len(), 2000);
+//! let robot_fz = sim.robot_row(1500)[8];
+//! assert!(robot_fz >= 0.0); // the floor pushes up, never down
+//! # Ok::<(), tactile_signal::SimError>(())
+//! ```
+
+mod config;
+mod operator;
+mod plant;
+
+use std::collections::VecDeque;
+
+use rand::RngExt;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+pub use config::{
+    DeviceConfig, EnvironmentConfig, HandConfig, RobotConfig, SensorConfig, SimConfig,
+};
+pub use plant::Touch;
+
+use operator::Tremor;
+use plant::{Environment, Hand, Robot, Vec3, norm};
+
+/// The seven tasks of the paper's data set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Task {
+    /// Pressing against the wall (normal `y`) while sweeping along it.
+    DragMaxStiffnessY,
+    /// Quick free-air sweeps in the horizontal plane.
+    HorizontalMovementFast,
+    /// Slow free-air sweeps in the horizontal plane.
+    HorizontalMovementSlow,
+    /// Quick descents onto the floor (normal `z`), held briefly.
+    TapAndHoldMaxStiffnessZFast,
+    /// Slow descents onto the floor, held for seconds.
+    TapAndHoldMaxStiffnessZSlow,
+    /// Taps alternating between the wall and the floor.
+    TappingMaxStiffnessYZ,
+    /// Repeated taps on the floor.
+    TappingMaxStiffnessZ,
+}
+
+impl Task {
+    /// All seven, in the paper's order.
+    pub const ALL: [Task; 7] = [
+        Task::DragMaxStiffnessY,
+        Task::HorizontalMovementFast,
+        Task::HorizontalMovementSlow,
+        Task::TapAndHoldMaxStiffnessZFast,
+        Task::TapAndHoldMaxStiffnessZSlow,
+        Task::TappingMaxStiffnessYZ,
+        Task::TappingMaxStiffnessZ,
+    ];
+
+    /// The paper's name, e.g. "Drag Max Stiffness Y".
+    pub fn title(self) -> &'static str {
+        match self {
+            Task::DragMaxStiffnessY => "Drag Max Stiffness Y",
+            Task::HorizontalMovementFast => "Horizontal Movement Fast",
+            Task::HorizontalMovementSlow => "Horizontal Movement Slow",
+            Task::TapAndHoldMaxStiffnessZFast => "Tap and Hold Max Stiffness Z Fast",
+            Task::TapAndHoldMaxStiffnessZSlow => "Tap and Hold Max Stiffness Z Slow",
+            Task::TappingMaxStiffnessYZ => "Tapping Max Stiffness Y-Z",
+            Task::TappingMaxStiffnessZ => "Tapping Max Stiffness Z",
+        }
+    }
+
+    /// The archive's folder name, e.g. "DragMaxStiffnessY".
+    pub fn folder(self) -> &'static str {
+        match self {
+            Task::DragMaxStiffnessY => "DragMaxStiffnessY",
+            Task::HorizontalMovementFast => "HorizontalMovementFast",
+            Task::HorizontalMovementSlow => "HorizontalMovementSlow",
+            Task::TapAndHoldMaxStiffnessZFast => "TapAndHoldMaxStiffnessZFast",
+            Task::TapAndHoldMaxStiffnessZSlow => "TapAndHoldMaxStiffnessZSlow",
+            Task::TappingMaxStiffnessYZ => "TappingMaxStiffnessY-Z",
+            Task::TappingMaxStiffnessZ => "TappingMaxStiffnessZ",
+        }
+    }
+
+    /// Looks a task up by its title, folder name or kebab-case name
+    /// (case-insensitive, ignoring spaces, `-` and `_`).
+    pub fn from_name(name: &str) -> Option<Task> {
+        let squash = |s: &str| {
+            s.chars()
+                .filter(|c| !matches!(c, ' ' | '-' | '_'))
+                .flat_map(char::to_lowercase)
+                .collect::<String>()
+        };
+        let wanted = squash(name);
+        Task::ALL.into_iter().find(|t| squash(t.folder()) == wanted)
+    }
+}
+
+impl std::fmt::Display for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.title())
+    }
+}
+
+/// Why a simulation could not run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A parameter is outside its domain; `field` is its dotted TOML path.
+    #[error("simulator parameter `{field}` = {value} is invalid: {reason}")]
+    InvalidParameter {
+        /// Dotted path, e.g. `robot.kp-n-per-m`.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What the domain is.
+        reason: &'static str,
+    },
+    /// The requested duration is not a finite positive number of seconds.
+    #[error("simulation duration must be finite and positive, got {seconds} s")]
+    InvalidDuration {
+        /// The requested duration.
+        seconds: f64,
+    },
+    /// The TOML text does not describe a simulator configuration.
+    #[error("simulator configuration {origin}: {source}")]
+    Toml {
+        /// Where the text came from (a path, or `<string>`).
+        origin: String,
+        /// The parser's diagnostic, with line and column.
+        #[source]
+        source: toml::de::Error,
+    },
+    /// A configuration file cannot be read.
+    #[error("cannot read simulator configuration {path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The closed loop diverged (the robot left the workspace by more than a
+    /// metre or a state became non-finite): the gains, delay and stiffness
+    /// chosen make the teleoperator unstable.
+    #[error("the {task} loop went unstable at t = {time_s:.3} s (try a smaller delay or gain)")]
+    Unstable {
+        /// The task being simulated.
+        task: Task,
+        /// When it was detected.
+        time_s: f64,
+    },
+}
+
+/// What the sensors do not show: the intended trajectory and the true
+/// contact, per sample.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GroundTruth {
+    /// The operator's intended position `x_d(t_n)` (without tremor), m.
+    pub intent: Vec<Vec3>,
+    /// The noise-free contact force on the robot, N.
+    pub contact_force: Vec<Vec3>,
+    /// Which surfaces the robot penetrates.
+    pub touch: Vec<Touch>,
+}
+
+/// Both sides of one simulated task, `n × 9` row-major in the paper's
+/// default channel order `p_x p_y p_z v_x v_y v_z f_x f_y f_z`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Simulation {
+    /// The task.
+    pub task: Task,
+    /// The seed it was drawn from.
+    pub seed: u64,
+    /// The configuration used.
+    pub config: SimConfig,
+    /// Operator rows: device position, velocity, rendered force.
+    pub operator: Vec<f64>,
+    /// Robot rows: robot position, velocity, sensed force.
+    pub robot: Vec<f64>,
+    /// The hidden state behind the rows.
+    pub truth: GroundTruth,
+}
+
+/// Channels per side in the simulator's output (the paper's default schema).
+pub const SIM_CHANNELS: usize = 9;
+
+impl Simulation {
+    /// Number of samples per side.
+    pub fn len(&self) -> usize {
+        self.operator.len() / SIM_CHANNELS
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.operator.is_empty()
+    }
+
+    /// Operator sample `n`.
+    pub fn operator_row(&self, n: usize) -> &[f64] {
+        &self.operator[n * SIM_CHANNELS..(n + 1) * SIM_CHANNELS]
+    }
+
+    /// Robot sample `n`.
+    pub fn robot_row(&self, n: usize) -> &[f64] {
+        &self.robot[n * SIM_CHANNELS..(n + 1) * SIM_CHANNELS]
+    }
+
+    /// The one-way delay in whole samples (rounded).
+    pub fn delay_samples(&self) -> usize {
+        (self.config.delay_ms * 1e-3 * self.config.rate_hz).round() as usize
+    }
+}
+
+fn quantise(x: f64, q: f64, limit: f64) -> f64 {
+    // The stops are a whole number of quanta from the centre, so a reported
+    // position never exceeds the workspace.
+    let max_steps = (limit / q).floor();
+    (x / q).round().clamp(-max_steps, max_steps) * q
+}
+
+/// Simulates `seconds` of `task` (`round(seconds × rate)` samples per side)
+/// with randomness drawn from `seed`.
+pub fn simulate(
+    task: Task,
+    config: &SimConfig,
+    seconds: f64,
+    seed: u64,
+) -> Result<Simulation, SimError> {
+    config.validate()?;
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return Err(SimError::InvalidDuration { seconds });
+    }
+    let n = (seconds * config.rate_hz).round() as usize;
+    let stream = |k: u64| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(k);
+        rng
+    };
+    let (mut script_rng, mut tremor_rng, mut noise_rng) = (stream(0), stream(1), stream(2));
+
+    let period = 1.0 / config.rate_hz;
+    let substeps = config.substeps as usize;
+    let dt = config.dt();
+    let delay = config.delay_steps() as usize;
+    let device = &config.device;
+    let limit = device.workspace_half_width_m;
+    let q = device.quantum_m;
+    let alpha = (-2.0 * std::f64::consts::PI * device.velocity_cutoff_hz * period).exp();
+
+    let mut script = operator::script(task, config, seconds, &mut script_rng);
+    let hand_cfg = &config.hand;
+    let f0 = hand_cfg.tremor_min_hz
+        + (hand_cfg.tremor_max_hz - hand_cfg.tremor_min_hz) * tremor_rng.random::<f64>();
+    let mut tremor = Tremor::new(hand_cfg.tremor_rms_m, f0, config.rate_hz);
+    tremor.warm_up(&mut tremor_rng, config.rate_hz);
+
+    let env = Environment::new(&config.environment);
+    let start = script.start();
+    let mut hand = Hand::new(hand_cfg, limit, start);
+    let mut robot = Robot::new(&config.robot, start);
+
+    // In-flight messages, tagged with the physics step at which they arrive.
+    let mut forward: VecDeque<(usize, Vec3, Vec3)> = VecDeque::new();
+    let mut backward: VecDeque<(usize, Vec3)> = VecDeque::new();
+    let mut command = (start.map(|x| quantise(x, q, limit)), [0.0; 3]);
+    let mut received_force = [0.0; 3];
+    let mut previous_p = command.0;
+    let mut v_est = [0.0; 3];
+    let mut xi = tremor.next(&mut tremor_rng);
+
+    let mut sim = Simulation {
+        task,
+        seed,
+        config: *config,
+        operator: Vec::with_capacity(n * SIM_CHANNELS),
+        robot: Vec::with_capacity(n * SIM_CHANNELS),
+        truth: GroundTruth {
+            intent: Vec::with_capacity(n),
+            contact_force: Vec::with_capacity(n),
+            touch: Vec::with_capacity(n),
+        },
+    };
+    let render = |f: Vec3| {
+        let g = f.map(|c| c * device.force_gain);
+        let m = norm(g);
+        if m > device.max_force_n {
+            g.map(|c| c * device.max_force_n / m)
+        } else {
+            g
+        }
+    };
+
+    for i in 0..n {
+        let step0 = i * substeps;
+        let t = i as f64 * period;
+
+        // Both sides sample at t_i; the robot's sample is sent first so that
+        // with zero delay the operator renders it from t_i on.
+        let (f_env, touch) = env.contact(robot.x, robot.v);
+        let mut sensed = f_env;
+        if config.sensor.noise_std_n > 0.0 {
+            for s in &mut sensed {
+                let e: f64 = StandardNormal.sample(&mut noise_rng);
+                *s += config.sensor.noise_std_n * e;
+            }
+        }
+        if norm(sensed) < config.sensor.deadband_n {
+            sensed = [0.0; 3];
+        }
+        sim.robot.extend_from_slice(&robot.x);
+        sim.robot.extend_from_slice(&robot.v);
+        sim.robot.extend_from_slice(&sensed);
+        let (intent, _) = script.at(t);
+        sim.truth.intent.push(intent);
+        sim.truth.contact_force.push(f_env);
+        sim.truth.touch.push(touch);
+        backward.push_back((step0 + delay, sensed));
+
+        while let Some(&(arrival, f)) = backward.front() {
+            if arrival > step0 {
+                break;
+            }
+            received_force = f;
+            backward.pop_front();
+        }
+        let p = hand.x.map(|x| quantise(x, q, limit));
+        if i > 0 {
+            for k in 0..3 {
+                v_est[k] = alpha * v_est[k] + (1.0 - alpha) * (p[k] - previous_p[k]) / period;
+            }
+        }
+        previous_p = p;
+        sim.operator.extend_from_slice(&p);
+        sim.operator.extend_from_slice(&v_est);
+        sim.operator.extend_from_slice(&render(received_force));
+        forward.push_back((step0 + delay, p, v_est));
+
+        for k in 0..substeps {
+            let step = step0 + k;
+            while let Some(&(arrival, p, v)) = forward.front() {
+                if arrival > step {
+                    break;
+                }
+                command = (p, v);
+                forward.pop_front();
+            }
+            while let Some(&(arrival, f)) = backward.front() {
+                if arrival > step {
+                    break;
+                }
+                received_force = f;
+                backward.pop_front();
+            }
+            let ts = t + k as f64 * dt;
+            let (xd, vd) = script.at(ts);
+            let target = ([xd[0] + xi[0], xd[1] + xi[1], xd[2] + xi[2]], vd);
+            hand.step(target, render(received_force), dt);
+            robot.step(&env, command, dt);
+        }
+        xi = tremor.next(&mut tremor_rng);
+
+        let bad = |v: Vec3| v.iter().any(|c| !c.is_finite() || c.abs() > 1.0);
+        if bad(robot.x) || bad(hand.x) {
+            return Err(SimError::Unstable { task, time_s: t });
+        }
+    }
+    Ok(sim)
+}

@@ -1,0 +1,455 @@
+//! Physical invariants of the bilateral teleoperation simulator.
+
+use tactile_signal::{SimConfig, SimError, Simulation, Task, simulate};
+
+const SECONDS: f64 = 12.0;
+
+fn run(task: Task, config: &SimConfig, seed: u64) -> Simulation {
+    simulate(task, config, SECONDS, seed).unwrap_or_else(|e| panic!("{task}: {e}"))
+}
+
+fn all_tasks(config: &SimConfig, seed: u64) -> Vec<Simulation> {
+    Task::ALL.iter().map(|&t| run(t, config, seed)).collect()
+}
+
+fn xyz(row: &[f64], offset: usize) -> [f64; 3] {
+    [row[offset], row[offset + 1], row[offset + 2]]
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    dist(a, [0.0; 3])
+}
+
+#[test]
+fn there_is_no_contact_force_in_free_air() {
+    let config = SimConfig::default();
+    for sim in all_tasks(&config, 1) {
+        let mut free = 0;
+        for i in 0..sim.len() {
+            if !sim.truth.touch[i].any() {
+                free += 1;
+                assert_eq!(sim.truth.contact_force[i], [0.0; 3], "{} row {i}", sim.task);
+                assert_eq!(xyz(sim.robot_row(i), 6), [0.0; 3], "{} row {i}", sim.task);
+            }
+        }
+        assert!(free > 0, "{} never leaves the surfaces", sim.task);
+    }
+    for task in [Task::HorizontalMovementFast, Task::HorizontalMovementSlow] {
+        let sim = run(task, &config, 2);
+        assert!(
+            sim.truth.touch.iter().all(|t| !t.any()),
+            "{task} touched a surface"
+        );
+        assert!((0..sim.len()).all(|i| xyz(sim.operator_row(i), 6) == [0.0; 3]));
+    }
+}
+
+#[test]
+fn contact_forces_point_out_of_the_surface() {
+    let config = SimConfig::default();
+    let sigma = config.sensor.noise_std_n;
+    for sim in all_tasks(&config, 3) {
+        let mut touching = 0;
+        for i in 0..sim.len() {
+            let touch = sim.truth.touch[i];
+            let f = sim.truth.contact_force[i];
+            let sensed = xyz(sim.robot_row(i), 6);
+            // The floor's normal is +z, the wall's is -y. With one surface
+            // touched, the other components are friction, tangential to it.
+            if touch.floor && !touch.wall {
+                touching += 1;
+                assert!(f[2] >= 0.0, "{} row {i}: floor pulls {f:?}", sim.task);
+                assert!(
+                    sensed[2] >= -5.0 * sigma,
+                    "{} row {i}: {sensed:?}",
+                    sim.task
+                );
+            }
+            if touch.wall && !touch.floor {
+                touching += 1;
+                assert!(f[1] <= 0.0, "{} row {i}: wall pulls {f:?}", sim.task);
+                assert!(sensed[1] <= 5.0 * sigma, "{} row {i}: {sensed:?}", sim.task);
+            }
+        }
+        let expects_contact = !matches!(
+            sim.task,
+            Task::HorizontalMovementFast | Task::HorizontalMovementSlow
+        );
+        assert_eq!(touching > 0, expects_contact, "{}", sim.task);
+    }
+}
+
+#[test]
+fn pressing_tasks_press_with_the_intended_force() {
+    let config = SimConfig::default();
+    for task in [Task::DragMaxStiffnessY, Task::TapAndHoldMaxStiffnessZSlow] {
+        let sim = run(task, &config, 4);
+        let forces: Vec<f64> = (0..sim.len())
+            .filter(|&i| sim.truth.touch[i].any())
+            .map(|i| norm(sim.truth.contact_force[i]))
+            .collect();
+        let share = forces.len() as f64 / sim.len() as f64;
+        assert!(
+            share > 0.3,
+            "{task}: in contact only {share:.2} of the time"
+        );
+        let mut sorted = forces.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        // The operator aims for press-min-n..press-max-n at equilibrium.
+        assert!(
+            (config.hand.press_min_n * 0.5..=config.hand.press_max_n * 1.5).contains(&median),
+            "{task}: median contact force {median:.2} N"
+        );
+    }
+}
+
+#[test]
+fn dragging_friction_opposes_the_sliding_direction() {
+    let config = SimConfig::default();
+    let sim = run(Task::DragMaxStiffnessY, &config, 5);
+    let mut sliding = 0;
+    for i in 0..sim.len() {
+        let t = sim.truth.touch[i];
+        let vx = sim.robot_row(i)[3];
+        let f = sim.truth.contact_force[i];
+        // The normal force is zero while the surface's damper cancels the
+        // spring (fast separation); friction needs a normal force.
+        let pressed = f[1] < 0.0;
+        if t.wall
+            && !t.floor
+            && pressed
+            && vx.abs() > 10.0 * config.environment.stick_velocity_m_per_s
+        {
+            sliding += 1;
+            assert!(f[0] * vx < 0.0, "row {i}: friction {} with v_x {vx}", f[0]);
+            // Coulomb: |F_t| = μ F_n once sliding faster than the stick velocity.
+            let ft = (f[0] * f[0] + f[2] * f[2]).sqrt();
+            let mu = config.environment.friction_coefficient;
+            assert!((ft - mu * f[1].abs()).abs() <= 1e-9 * (1.0 + ft), "row {i}");
+        }
+    }
+    assert!(sliding > 1000, "only {sliding} sliding samples");
+}
+
+fn tracking_errors(sim: &Simulation, lag: usize) -> Vec<f64> {
+    // Free air now and over the last 100 ms (contact transients excluded).
+    (lag + 100..sim.len())
+        .filter(|&i| (i - lag - 100..=i).all(|j| !sim.truth.touch[j].any()))
+        .map(|i| dist(xyz(sim.robot_row(i), 0), xyz(sim.operator_row(i - lag), 0)))
+        .collect()
+}
+
+#[test]
+fn the_robot_tracks_the_delayed_operator_within_the_pd_bound() {
+    for delay_ms in [0.0, 5.0, 20.0] {
+        let config = SimConfig {
+            delay_ms,
+            ..SimConfig::default()
+        };
+        let lag = (delay_ms * config.rate_hz / 1000.0) as usize;
+        for task in Task::ALL {
+            let sim = run(task, &config, 6);
+            // Largest intended acceleration and speed, from the intent's differences.
+            let dt = 1.0 / config.rate_hz;
+            let intent = &sim.truth.intent;
+            let (mut a_max, mut v_max) = (0.0f64, 0.0f64);
+            for w in intent.windows(3) {
+                for ((prev, now), next) in w[0].iter().zip(&w[1]).zip(&w[2]) {
+                    a_max = a_max.max(((next - 2.0 * now + prev) / (dt * dt)).abs());
+                    v_max = v_max.max(((next - now) / dt).abs());
+                }
+            }
+            // The error e = p_c - x_r of a PD loop with velocity feed-forward obeys
+            // m ë + (K_d + b) ė + K_p e = m p̈_c + b ṗ_c; the defaults are
+            // overdamped, so |e| ≤ (m a + b v) / K_p per axis. Allow a factor of
+            // two for tremor and the device's filtered velocity, plus the
+            // within-sample hold (v T) and the encoder quantum, on three axes.
+            let r = &config.robot;
+            let per_axis = 2.0 * (r.mass_kg * a_max + r.damping_ns_per_m * v_max) / r.kp_n_per_m
+                + v_max * dt
+                + config.device.quantum_m;
+            let bound = 3f64.sqrt() * per_axis;
+            let errors = tracking_errors(&sim, lag);
+            assert!(!errors.is_empty(), "{task}: never in free air");
+            let worst = errors.iter().cloned().fold(0.0, f64::max);
+            assert!(
+                worst <= bound,
+                "{task} at {delay_ms} ms: tracking error {worst:.5} m > bound {bound:.5} m"
+            );
+            if delay_ms >= 5.0 && task == Task::HorizontalMovementFast {
+                // Aligned with the delay the robot is much closer than without.
+                let rms =
+                    |e: &[f64]| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+                let aligned = rms(&errors);
+                let unaligned = rms(&tracking_errors(&sim, 0));
+                assert!(aligned < 0.75 * unaligned, "{aligned} vs {unaligned}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_channels_carry_the_delayed_samples_of_the_other_side() {
+    for delay_ms in [0.0, 3.0, 12.0] {
+        let config = SimConfig {
+            delay_ms,
+            ..SimConfig::default()
+        };
+        let lag = delay_ms as usize;
+        let sim = run(Task::TappingMaxStiffnessYZ, &config, 7);
+        let gain = config.device.force_gain;
+        let max = config.device.max_force_n;
+        let mut saturated = 0;
+        for i in 0..sim.len() {
+            let rendered = xyz(sim.operator_row(i), 6);
+            let expected = if i >= lag {
+                let f = xyz(sim.robot_row(i - lag), 6).map(|c| c * gain);
+                let m = norm(f);
+                if m > max {
+                    saturated += 1;
+                    f.map(|c| c * max / m)
+                } else {
+                    f
+                }
+            } else {
+                [0.0; 3]
+            };
+            assert!(dist(rendered, expected) <= 1e-12, "row {i}");
+            assert!(norm(rendered) <= max * (1.0 + 1e-12));
+        }
+        // Hard taps exceed what the device can render.
+        assert!(saturated > 0, "no saturated taps at {delay_ms} ms");
+    }
+}
+
+#[test]
+fn the_same_seed_gives_identical_traces_and_another_seed_does_not() {
+    let config = SimConfig::default();
+    for task in Task::ALL {
+        let a = simulate(task, &config, 3.0, 99).unwrap();
+        let b = simulate(task, &config, 3.0, 99).unwrap();
+        assert_eq!(a, b, "{task}");
+        let c = simulate(task, &config, 3.0, 100).unwrap();
+        assert_ne!(a.operator, c.operator, "{task}");
+        assert_ne!(a.robot, c.robot, "{task}");
+    }
+}
+
+#[test]
+fn any_duration_gives_that_many_samples_and_a_prefix_of_longer_runs() {
+    let config = SimConfig::default();
+    let short = simulate(Task::DragMaxStiffnessY, &config, 0.0105, 1).unwrap();
+    assert_eq!(short.len(), 11);
+    let long = simulate(Task::DragMaxStiffnessY, &config, 61.0, 1).unwrap();
+    assert_eq!(long.len(), 61_000);
+    // Every random stream is consumed in time order, so a shorter run is a
+    // prefix of a longer one with the same seed.
+    assert_eq!(short.operator[..], long.operator[..short.operator.len()]);
+    assert_eq!(short.robot[..], long.robot[..short.robot.len()]);
+    assert_eq!(short.truth.touch[..], long.truth.touch[..short.len()]);
+}
+
+#[test]
+fn device_positions_are_quantised_and_inside_the_workspace() {
+    let config = SimConfig {
+        device: tactile_signal::DeviceConfig {
+            // A workspace smaller than the sweeps, so that the stops are hit.
+            workspace_half_width_m: 0.025,
+            quantum_m: 2.5e-5,
+            ..Default::default()
+        },
+        environment: tactile_signal::EnvironmentConfig {
+            floor_z_m: -0.02,
+            wall_y_m: 0.02,
+            ..Default::default()
+        },
+        ..SimConfig::default()
+    };
+    let half = config.device.workspace_half_width_m;
+    let q = config.device.quantum_m;
+    for task in [
+        Task::HorizontalMovementFast,
+        Task::TapAndHoldMaxStiffnessZFast,
+    ] {
+        let sim = run(task, &config, 8);
+        let mut at_stop = 0;
+        for i in 0..sim.len() {
+            for &p in &sim.operator_row(i)[..3] {
+                assert!(
+                    p.abs() <= half + 1e-15,
+                    "{task} row {i}: {p} outside ±{half}"
+                );
+                let steps = p / q;
+                assert!(
+                    (steps - steps.round()).abs() < 1e-6,
+                    "{task} row {i}: {p} is not a multiple of {q}"
+                );
+                if p.abs() >= half - q {
+                    at_stop += 1;
+                }
+            }
+        }
+        if task == Task::HorizontalMovementFast {
+            assert!(at_stop > 0, "the sweeps never reached the stops");
+        }
+    }
+    // The robot is not quantised.
+    let sim = run(Task::HorizontalMovementSlow, &SimConfig::default(), 8);
+    let q = SimConfig::default().device.quantum_m;
+    let off_grid = (0..sim.len())
+        .filter(|&i| {
+            let s = sim.robot_row(i)[0] / q;
+            (s - s.round()).abs() > 1e-3
+        })
+        .count();
+    assert!(off_grid > sim.len() / 2);
+}
+
+#[test]
+fn the_velocity_channel_follows_the_position_channel() {
+    let config = SimConfig::default();
+    for task in [Task::HorizontalMovementSlow, Task::TappingMaxStiffnessZ] {
+        let sim = run(task, &config, 9);
+        for (side, rows) in [("operator", &sim.operator), ("robot", &sim.robot)] {
+            let row = |i: usize| &rows[i * 9..(i + 1) * 9];
+            let n = sim.len();
+            // Compare the mean velocity over 20 ms with the position change.
+            let mut err = 0.0;
+            let mut scale = 0.0;
+            for i in (20..n).step_by(20) {
+                for k in 0..3 {
+                    let dp = (row(i)[k] - row(i - 20)[k]) * config.rate_hz / 20.0;
+                    let v: f64 = (i - 19..=i).map(|j| row(j)[3 + k]).sum::<f64>() / 20.0;
+                    err += (dp - v).powi(2);
+                    scale += dp * dp;
+                }
+            }
+            let rel = (err / scale).sqrt();
+            assert!(
+                rel < 0.2,
+                "{task} {side}: velocity off by {rel:.3} relative"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_parameters_and_durations_are_rejected_by_name() {
+    let base = SimConfig::default();
+    let cases: Vec<(SimConfig, &str)> = vec![
+        (
+            // A wall this stiff needs a far finer step than 10 per sample.
+            SimConfig {
+                environment: tactile_signal::EnvironmentConfig {
+                    stiffness_n_per_m: 1e8,
+                    ..base.environment
+                },
+                ..base
+            },
+            "substeps",
+        ),
+        (
+            SimConfig {
+                substeps: 0,
+                ..base
+            },
+            "substeps",
+        ),
+        (
+            SimConfig {
+                delay_ms: -1.0,
+                ..base
+            },
+            "delay-ms",
+        ),
+        (
+            SimConfig {
+                robot: tactile_signal::RobotConfig {
+                    mass_kg: 0.0,
+                    ..base.robot
+                },
+                ..base
+            },
+            "robot.mass-kg",
+        ),
+        (
+            SimConfig {
+                hand: tactile_signal::HandConfig {
+                    tremor_max_hz: 600.0,
+                    ..base.hand
+                },
+                ..base
+            },
+            "hand.tremor-max-hz",
+        ),
+        (
+            SimConfig {
+                environment: tactile_signal::EnvironmentConfig {
+                    wall_y_m: 0.2,
+                    ..base.environment
+                },
+                ..base
+            },
+            "environment.wall-y-m",
+        ),
+        (
+            SimConfig {
+                device: tactile_signal::DeviceConfig {
+                    quantum_m: f64::NAN,
+                    ..base.device
+                },
+                ..base
+            },
+            "device.quantum-m",
+        ),
+    ];
+    for (config, field) in cases {
+        match simulate(Task::TappingMaxStiffnessZ, &config, 1.0, 0) {
+            Err(SimError::InvalidParameter { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{field}: expected InvalidParameter, got {:?}", other.err()),
+        }
+    }
+    for seconds in [0.0, -1.0, f64::INFINITY, f64::NAN] {
+        assert!(matches!(
+            simulate(Task::TappingMaxStiffnessZ, &base, seconds, 0),
+            Err(SimError::InvalidDuration { .. })
+        ));
+    }
+}
+
+#[test]
+fn the_configuration_loads_from_toml_and_rejects_unknown_fields() {
+    let config = SimConfig::from_toml_str(
+        "delay-ms = 12.5\n[robot]\nkp-n-per-m = 900.0\n[sensor]\nnoise-std-n = 0.01\n",
+    )
+    .unwrap();
+    assert_eq!(config.delay_ms, 12.5);
+    assert_eq!(config.robot.kp_n_per_m, 900.0);
+    assert_eq!(config.robot.mass_kg, SimConfig::default().robot.mass_kg);
+    assert_eq!(config.sensor.noise_std_n, 0.01);
+    let text = toml::to_string(&config).unwrap();
+    assert_eq!(SimConfig::from_toml_str(&text).unwrap(), config);
+
+    let err = SimConfig::from_toml_str("[robot]\nkp = 900.0\n").unwrap_err();
+    assert!(err.to_string().contains("kp"), "{err}");
+    let err = SimConfig::from_toml_path("/nonexistent/sim.toml").unwrap_err();
+    assert!(err.to_string().contains("/nonexistent/sim.toml"));
+}
+
+#[test]
+fn tasks_are_found_by_any_of_their_names() {
+    for task in Task::ALL {
+        assert_eq!(Task::from_name(task.title()), Some(task));
+        assert_eq!(Task::from_name(task.folder()), Some(task));
+    }
+    assert_eq!(
+        Task::from_name("tapping-max-stiffness-y-z"),
+        Some(Task::TappingMaxStiffnessYZ)
+    );
+    assert_eq!(Task::from_name("juggling"), None);
+}
