@@ -1,83 +1,4 @@
-//! A bilateral (position–force) teleoperation simulator that produces both
-//! sides of the paper's seven tasks, reproducibly from a seed.
-//!
-//! # The loop
-//! Every sample period `T = 1 / rate` (1 ms) each side emits one sample in
-//! the paper's default schema (`p`, `v`, `f` in x, y, z, SI units). The
-//! operator's device sample travels to the robot, the robot's sensed force
-//! travels back, each with the one-way delay `D`. Between samples the physics
-//! runs `substeps` semi-implicit Euler steps of `dt = T / substeps`
-//! (`v ← v + a dt`, then `x ← x + v dt`); commands and forces are held
-//! between arrivals (zero-order hold).
-//!
-//! ## Operator
-//! The intended hand trajectory `x_d(t)` is a chain of minimum-jerk moves
-//! (Flash & Hogan): from `x_0` to `x_1` over `T_m`,
-//!
-//! ```text
-//! x_d(t) = x_0 + (x_1 − x_0) s(τ),  s(τ) = 10τ³ − 15τ⁴ + 6τ⁵,  τ = t / T_m,
-//! ẋ_d(t) = (x_1 − x_0) 30τ²(1 − τ)² / T_m,
-//! ```
-//!
-//! scripted per task (drags along the wall, free horizontal sweeps, taps,
-//! tap-and-hold; amplitudes, durations and press forces drawn from the seed).
-//! To press with force `F` the operator aims `d = F (1/K_h + 1/K_p + 1/K_w)`
-//! beyond the surface: hand, controller and contact act as springs in series.
-//! Physiological tremor `ξ(t)` (a two-pole resonator driven by white noise,
-//! centre frequency drawn in 8–12 Hz, RMS amplitude configurable) is added to
-//! the intent. The hand holding the device is an impedance that the rendered
-//! force pushes:
-//!
-//! ```text
-//! m_h ẍ_h = K_h (x_d + ξ − x_h) + B_h (ẋ_d − ẋ_h) + F_render.
-//! ```
-//!
-//! ## Device (Novint-Falcon-like)
-//! A cube workspace `|x_k| ≤ L` with inelastic mechanical stops; positions
-//! reported as integer multiples of the encoder quantum `q`,
-//! `p = q · round(x_h / q)`; velocity from the differentiated quantised
-//! position through a first-order low-pass (`v_n = α v_{n−1} + (1 − α)(p_n −
-//! p_{n−1}) / T`, `α = exp(−2π f_c T)`); the rendered force is the received
-//! robot force times a gain, saturated in magnitude at the device's maximum.
-//!
-//! ## Robot
-//! A point mass `m_r` with viscous damping `b_r` under a PD controller
-//! tracking the delayed device position and velocity `(p_c, v_c)`:
-//!
-//! ```text
-//! m_r ẍ_r = K_p (p_c − x_r) + K_d (v_c − ẋ_r) − b_r ẋ_r + F_env.
-//! ```
-//!
-//! ## Environment
-//! A floor (normal `+z`) and a wall (normal `−y`) at "maximum stiffness".
-//! For a surface with unit normal `n` (pointing into free space) and
-//! penetration depth `δ > 0`, the contact force is a spring–damper clipped so
-//! that it only pushes, plus Coulomb friction on the tangential velocity
-//! `v_t`, regularised below the stick velocity `v_s`:
-//!
-//! ```text
-//! F_n = max(0, K_w δ − B_w (n · ẋ)),
-//! F   = F_n n − μ F_n v_t / max(|v_t|, v_s),
-//! ```
-//!
-//! and zero when not penetrating. The sensor reports `F` plus white noise,
-//! with readings below a deadband reported as zero.
-//!
-//! ## Output
-//! A [`Simulation`]: the operator rows (device `p`, `v`, rendered `f`), the
-//! robot rows (robot `p`, `v`, sensed `f`), and the ground truth the sensors
-//! hide ([`GroundTruth`]: intent, noise-free contact force, which surfaces
-//! are touched). Row `n` is the state at `t_n = n T`.
-//!
-//! ```
-//! use tactile_signal::{SimConfig, Task, simulate};
-//!
-//! let sim = simulate(Task::TappingMaxStiffnessZ, &SimConfig::default(), 2.0, 7)?;
-//! assert_eq!(sim.len(), 2000);
-//! let robot_fz = sim.robot_row(1500)[8];
-//! assert!(robot_fz >= 0.0); // the floor pushes up, never down
-//! # Ok::<(), tactile_signal::SimError>(())
-//! ```
+#![doc = include_str!("model.md")]
 
 mod config;
 mod operator;
@@ -295,6 +216,8 @@ fn quantise(x: f64, q: f64, limit: f64) -> f64 {
 
 /// Simulates `seconds` of `task` (`round(seconds × rate)` samples per side)
 /// with randomness drawn from `seed`.
+///
+#[doc = include_str!("model.md")]
 pub fn simulate(
     task: Task,
     config: &SimConfig,

@@ -1,81 +1,4 @@
-//! Network impairments: what a lossy, jittery link does to a 1 kHz sample
-//! stream, decided per sample and reproducible from a seed.
-//!
-//! Sample `n` is sent at `t_n = n * period`. The link decides, in this order,
-//! whether it is lost, how long it takes, whether it is held back (explicit
-//! reordering) and whether a second copy arrives (duplication). The result is
-//! a [`Fate`] per sample: lost, or one or two arrival delays relative to the
-//! send time. Given a deadline (a latency budget counted from the send time)
-//! every sample is then [`Timeliness::OnTime`], [`Timeliness::Late`] or
-//! [`Timeliness::Lost`]; a duplicated sample counts by its earliest copy.
-//!
-//! # Loss
-//! * **Bernoulli**: each sample is lost independently with probability `h`.
-//!   Loss bursts (maximal runs of consecutive losses) have the geometric mean
-//!   length `1 / (1 - h)`.
-//! * **Gilbert–Elliott**: a two-state Markov chain, good `G` and bad `B`, with
-//!   `p = P(G → B)` and `r = P(B → G)` per sample; in state `s` a sample is lost
-//!   with probability `h_s`. The chain starts in its stationary distribution
-//!   `π_B = p / (p + r)`, `π_G = r / (p + r)`, so the stream is stationary from
-//!   the first sample. The loss rate is `P(L) = π_G h_G + π_B h_B` and the mean
-//!   loss-burst length is the number of losses per burst start,
-//!
-//!   ```text
-//!   E[burst] = P(L_n) / P(¬L_{n-1}, L_n),
-//!   P(¬L_{n-1}, L_n) = Σ_{s,s'} π_s (1 - h_s) T_{s s'} h_{s'}
-//!   ```
-//!
-//!   which reduces to `1 / r` for the classic `h_G = 0`, `h_B = 1`.
-//!
-//! # Delay
-//! `d = base + J`, with the jitter `J` one of
-//! * none;
-//! * **normal**: `J ~ N(0, σ²)`, the delay truncated to `d ≥ 0` by resampling
-//!   (a truncated normal, not a clipped one, so no mass piles up at zero);
-//! * **Pareto** (heavy tail, Lomax form): `J = x_m (U^{-1/α} - 1)` with
-//!   `U ~ U(0, 1]`, so `J ≥ 0` and the `q`-quantile of the delay is
-//!   `base + x_m ((1 - q)^{-1/α} - 1)`; the mean is finite only for `α > 1`.
-//!
-//! Independent delays reorder samples on their own: with normal jitter and
-//! period `T`, sample `n + 1` overtakes sample `n` with probability
-//! `1 - Φ(T / (σ √2))`. An explicit reorder probability additionally holds a
-//! sample back by a fixed extra delay, so that it arrives after its successors
-//! (as `netem`'s `reorder` does in reverse).
-//!
-//! # Duplication
-//! A delivered sample is duplicated with probability `p_dup`; the copy draws
-//! its own delay from the delay model. A lost sample has no copies.
-//!
-//! # Reproducibility
-//! Every decision comes from a ChaCha8 generator seeded with the seed, with a
-//! separate stream per mechanism (loss, delay, reorder, duplication). A delay
-//! is drawn for every sample, lost or not, so changing the loss model leaves
-//! the delays of the surviving samples unchanged (common random numbers
-//! across experiments).
-//!
-//! # Configuration
-//! [`ImpairmentConfig`] is serde (kebab-case, unknown fields rejected), so a
-//! peer reads it from TOML:
-//!
-//! ```toml
-//! [loss]
-//! model = "gilbert-elliott"
-//! p-good-to-bad = 0.01
-//! p-bad-to-good = 0.25
-//! loss-in-good = 0.0
-//! loss-in-bad = 1.0
-//!
-//! [delay]
-//! base-ms = 5.0
-//! jitter = { model = "pareto", scale-ms = 0.5, shape = 2.5 }
-//!
-//! [reorder]
-//! probability = 0.001
-//! extra-delay-ms = 3.0
-//!
-//! [duplicate]
-//! probability = 0.001
-//! ```
+#![doc = include_str!("model.md")]
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -385,6 +308,8 @@ enum Jitter {
 }
 
 /// A validated impairment: produces [`Link`]s and [`Schedule`]s.
+///
+#[doc = include_str!("model.md")]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Impairment {
     config: ImpairmentConfig,
