@@ -3,7 +3,16 @@
 //! teleoperation simulator.
 //!
 //! (Crate overview to be written by the signal-core owner.)
+#![deny(missing_docs)]
 
 // ---- signal-core owns the modules and re-exports below ----
+mod schema;
+mod wire;
+
+pub use schema::{Axis, Channel, ChannelKind, Schema, SchemaError, Side, split_qualified};
+pub use wire::{
+    MAX_CHANNELS, PredictorId, Reject, RejectReason, SAMPLE_LAYOUT, SAMPLE_SIZE, SAMPLE_TYPE_NAME,
+    Sample, SampleFlags, WIRE_VERSION, WireError,
+};
 
 // ---- signal-sim owns the modules and re-exports below ----

@@ -1,0 +1,180 @@
+use proptest::prelude::*;
+use tactile_signal::{
+    MAX_CHANNELS, PredictorId, RejectReason, SAMPLE_SIZE, Sample, SampleFlags, Schema, Side,
+    WIRE_VERSION, WireError,
+};
+
+#[test]
+fn a_real_sample_encodes_to_the_documented_byte_layout() {
+    let values: Vec<f64> = (0..9).map(|i| i as f64 * 0.5 - 1.0).collect();
+    let mut s = Sample::real(
+        Side::Robot,
+        0x0102_0304_0506_0708,
+        0x1122_3344_5566_7788,
+        &values,
+    )
+    .unwrap();
+    s.predictor = PredictorId::Lstm as u8;
+    s.flags = (SampleFlags::PREDICTED | SampleFlags::DECAYED).bits();
+    s.variance[8] = 2.5;
+    let b = s.to_le_bytes();
+    assert_eq!(b.len(), SAMPLE_SIZE);
+    assert_eq!(&b[0..2], &[1, 0]);
+    assert_eq!(b[2], 1);
+    assert_eq!(b[3], 6);
+    assert_eq!(&b[4..8], &[10, 0, 0, 0]);
+    assert_eq!(&b[8..12], &[9, 0, 0, 0]);
+    assert_eq!(&b[12..16], &[0, 0, 0, 0]);
+    assert_eq!(&b[16..24], &[8, 7, 6, 5, 4, 3, 2, 1]);
+    assert_eq!(
+        &b[24..32],
+        &[0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11]
+    );
+    assert_eq!(&b[32..40], &(-1.0f64).to_le_bytes());
+    assert_eq!(&b[32 + 8 * 8..32 + 8 * 9], &3.0f64.to_le_bytes());
+    assert!(b[32 + 8 * 9..160].iter().all(|&x| x == 0));
+    assert_eq!(&b[160 + 8 * 8..160 + 8 * 9], &2.5f64.to_le_bytes());
+    assert_eq!(Sample::from_le_bytes(&b).unwrap(), s);
+}
+
+#[test]
+fn in_memory_bytes_match_the_little_endian_encoding_on_this_host() {
+    let s = Sample::real(Side::Operator, 7, 9, &[1.0, -2.0, 3.0]).unwrap();
+    // SAFETY: Sample is repr(C), Copy, and built from Default so its padding
+    // bytes are whatever the compiler wrote; only the non-padding ranges are read.
+    let raw: [u8; SAMPLE_SIZE] = unsafe { std::mem::transmute(s) };
+    let le = s.to_le_bytes();
+    if cfg!(target_endian = "little") {
+        assert_eq!(&raw[0..12], &le[0..12]);
+        assert_eq!(&raw[16..], &le[16..]);
+    }
+}
+
+#[test]
+fn too_many_channels_is_refused() {
+    let values = [0.0; MAX_CHANNELS + 1];
+    assert_eq!(
+        Sample::real(Side::Operator, 0, 0, &values),
+        Err(WireError::TooManyChannels { count: 17 })
+    );
+    assert_eq!(
+        Sample::from_le_bytes(&[0u8; 10]),
+        Err(WireError::BadLength { len: 10 })
+    );
+    assert!(matches!(
+        Sample::predicted(Side::Robot, 0, 0, PredictorId::Gp, &[1.0], &[]),
+        Err(WireError::LengthMismatch { .. })
+    ));
+}
+
+fn reason(s: &Sample, schema: &Schema) -> RejectReason {
+    s.validate(schema).unwrap_err().reason
+}
+
+#[test]
+fn validation_names_each_reason_with_a_stable_code() {
+    let schema = Schema::paper_default(Side::Operator);
+    let good = Sample::real(Side::Operator, 3, 0, &[0.1; 9]).unwrap();
+    assert_eq!(good.validate(&schema), Ok(()));
+
+    let mut s = good;
+    s.version = 2;
+    assert_eq!(reason(&s, &schema), RejectReason::BadVersion { found: 2 });
+    let robot = Schema::paper_default(Side::Robot);
+    assert_eq!(reason(&good, &robot), RejectReason::WrongSide { found: 0 });
+    let short = Sample::real(Side::Operator, 3, 0, &[0.1; 8]).unwrap();
+    assert_eq!(
+        reason(&short, &schema),
+        RejectReason::WrongChannelCount {
+            found: 8,
+            expected: 9
+        }
+    );
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut s = good;
+        s.values[4] = bad;
+        assert_eq!(reason(&s, &schema), RejectReason::NonFinite { channel: 4 });
+    }
+    let mut s = good;
+    s.values[8] = -(schema.channels[8].limit * 1.01);
+    assert_eq!(reason(&s, &schema), RejectReason::OutOfRange { channel: 8 });
+    let mut s = good;
+    s.variance[2] = -1e-9;
+    assert_eq!(
+        reason(&s, &schema),
+        RejectReason::BadVariance { channel: 2 }
+    );
+    let mut s = good;
+    s.flags = 64;
+    assert_eq!(reason(&s, &schema), RejectReason::UnknownFlags { bits: 64 });
+    let mut s = good;
+    s.predictor = 99;
+    assert_eq!(
+        reason(&s, &schema),
+        RejectReason::UnknownPredictor { id: 99 }
+    );
+
+    let codes: Vec<u8> = [
+        RejectReason::BadVersion { found: 0 },
+        RejectReason::WrongSide { found: 0 },
+        RejectReason::WrongChannelCount {
+            found: 0,
+            expected: 0,
+        },
+        RejectReason::NonFinite { channel: 0 },
+        RejectReason::OutOfRange { channel: 0 },
+        RejectReason::BadVariance { channel: 0 },
+        RejectReason::UnknownFlags { bits: 0 },
+        RejectReason::UnknownPredictor { id: 0 },
+    ]
+    .iter()
+    .map(|r| r.code())
+    .collect();
+    assert_eq!(codes, (1..=8).collect::<Vec<u8>>());
+    assert_eq!(
+        RejectReason::OutOfRange { channel: 1 }.label(),
+        "out_of_range"
+    );
+}
+
+#[test]
+fn a_predicted_sample_carries_its_predictor_and_variance() {
+    let s =
+        Sample::predicted(Side::Robot, 5, 6, PredictorId::Gp, &[1.0, 2.0], &[0.1, 0.2]).unwrap();
+    assert_eq!(s.version, WIRE_VERSION);
+    assert_eq!(s.predictor_id(), Some(PredictorId::Gp));
+    assert!(s.sample_flags().contains(SampleFlags::PREDICTED));
+    assert!(!s.sample_flags().contains(SampleFlags::REAL));
+    assert_eq!(s.variances(), &[0.1, 0.2]);
+    assert_eq!(s.values(), &[1.0, 2.0]);
+    assert_eq!(s.side(), Some(Side::Robot));
+    for id in PredictorId::ALL {
+        assert_eq!(PredictorId::from_u8(id as u8), Some(id));
+    }
+}
+
+#[cfg(feature = "ipc")]
+#[test]
+fn the_ipc_type_name_is_stable_across_binaries() {
+    use iceoryx2::prelude::ZeroCopySend;
+    // SAFETY: type_name only returns a static string.
+    assert_eq!(
+        unsafe { Sample::type_name() },
+        tactile_signal::SAMPLE_TYPE_NAME
+    );
+}
+
+proptest! {
+    #[test]
+    fn any_sample_survives_the_byte_round_trip(
+        side in 0u8..2, predictor in 0u8..8, flags in 0u32..32, seq in any::<u64>(), t in any::<u64>(),
+        values in proptest::collection::vec(-1e6f64..1e6, 0..=MAX_CHANNELS),
+    ) {
+        let mut s = Sample::real(Side::from_u8(side).unwrap(), seq, t, &values).unwrap();
+        s.predictor = predictor;
+        s.flags = flags;
+        for (i, v) in values.iter().enumerate() { s.variance[i] = v.abs(); }
+        let back = Sample::from_le_bytes(&s.to_le_bytes()).unwrap();
+        prop_assert_eq!(back, s);
+    }
+}
