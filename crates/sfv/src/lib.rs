@@ -26,11 +26,11 @@
 //!
 //! # How
 //! Regrouping each definition by coalition turns it into weighted sums of the
-//! form `sum over S containing i of c(|S|) v(S)`; all `M` of them are computed
-//! in one cache-friendly streaming pass over the table by folding bits away in
-//! L1-sized chunks (pairwise summation), so the Shapley values cost O(2^M)
-//! arithmetic after an O(2^M) read of the table, within the O(M * 2^M) of the
-//! textbook loop; the interaction matrix costs O(M * 2^M).
+//! form `sum over S containing i of c(|S|) v(S)`. All `M` of them come out of
+//! one streaming pass over the table that folds bits away in L1-sized chunks
+//! (a pairwise summation), so the Shapley and Banzhaf values cost O(2^M)
+//! operations where the textbook loop over (coalition, player) pairs costs
+//! O(M * 2^M); the interaction matrix costs O(M * 2^M).
 //! The weights `s!(M-s-1)!/M! = 1/(M * C(M-1, s))` come from exact integer
 //! binomials (no factorial overflow), and the sums run on scores shifted by
 //! the midpoint of their range and scaled by a power of two, so the rounding

@@ -122,6 +122,23 @@ impl SubsetScores {
         (self.scores[mask] - self.center) * self.inv_scale
     }
 
+    /// Writes `buf[lo] = x(S) * member[|S|]` for the chunk of masks
+    /// `S = base + lo`, and returns `sum of x(S) * everyone[|S|]` over it.
+    /// `base` is a multiple of the chunk length, so `|S|` is the popcount of
+    /// `base` plus that of `lo`.
+    fn weigh_chunk(&self, base: usize, buf: &mut [f64], member: &[f64], everyone: &[f64]) -> f64 {
+        let pb = base.count_ones() as usize;
+        let (member, everyone) = (&member[pb..], &everyone[pb..]);
+        let v = &self.scores[base..base + buf.len()];
+        let mut chunk = 0.0;
+        for ((slot, &v), &pc) in buf.iter_mut().zip(v).zip(&POPCOUNT) {
+            let x = (v - self.center) * self.inv_scale;
+            *slot = x * member[pc as usize];
+            chunk += x * everyone[pc as usize];
+        }
+        chunk
+    }
+
     /// Exact Shapley values,
     /// `phi_i = sum over S not containing i of |S|!(M-|S|-1)!/M! [v(S + i) - v(S)]`,
     /// with the efficiency residual as a diagnostic.
@@ -142,15 +159,7 @@ impl SubsetScores {
 
         let mut subtracted = Compensated::default();
         let sums = member_sums(m, |base, buf| {
-            let pb = base.count_ones() as usize;
-            let (wm, we) = (&with_member[pb..], &everyone[pb..]);
-            let mut chunk = 0.0;
-            for ((slot, mask), &pc) in buf.iter_mut().zip(base..).zip(&POPCOUNT) {
-                let x = self.x(mask);
-                *slot = x * wm[pc as usize];
-                chunk += x * we[pc as usize];
-            }
-            subtracted.add(chunk);
+            subtracted.add(self.weigh_chunk(base, buf, &with_member, &everyone));
         });
         let subtracted = subtracted.value();
         let scaled: Vec<f64> = sums.per_player.iter().map(|p| p - subtracted).collect();
@@ -174,8 +183,9 @@ impl SubsetScores {
     pub fn banzhaf(&self) -> BanzhafValues {
         let m = self.player_count();
         let sums = member_sums(m, |base, buf| {
-            for (slot, mask) in buf.iter_mut().zip(base..) {
-                *slot = self.x(mask);
+            let v = &self.scores[base..base + buf.len()];
+            for (slot, &v) in buf.iter_mut().zip(v) {
+                *slot = (v - self.center) * self.inv_scale;
             }
         });
         let pairs = if m == 0 {
@@ -257,15 +267,7 @@ impl SubsetScores {
 
             let mut g = Compensated::default();
             let p = member_sums(m, |base, buf| {
-                let pb = base.count_ones() as usize;
-                let (ws, wn) = (&single[pb..], &none[pb..]);
-                let mut chunk = 0.0;
-                for ((slot, mask), &pc) in buf.iter_mut().zip(base..).zip(&POPCOUNT) {
-                    let x = self.x(mask);
-                    *slot = x * ws[pc as usize];
-                    chunk += x * wn[pc as usize];
-                }
-                g.add(chunk);
+                g.add(self.weigh_chunk(base, buf, &single, &none));
             })
             .per_player;
             let g = g.value();

@@ -264,3 +264,26 @@ fn a_constant_game_pays_nobody() {
     assert!(scores.banzhaf().values().iter().all(|&x| x == 0.0));
     assert_eq!(scores.shapley().efficiency_residual(), 0.0);
 }
+
+#[test]
+fn twenty_five_players_are_tabulated_and_valued() {
+    // 2^25 scores: 256 MiB, the size the crate promises to handle.
+    let m = 25;
+    let worth: Vec<f64> = (0..m).map(|i| 1.0 / (i + 1) as f64).collect();
+    let mut v = vec![0.0; 1 << m];
+    for s in 1..v.len() {
+        let lowest = s.trailing_zeros() as usize;
+        v[s] = v[s & (s - 1)] + worth[lowest];
+    }
+    let scores = SubsetScores::new(names(m), v).unwrap();
+    let tol = tolerance(m, worth.iter().sum());
+    let phi = scores.shapley();
+    for (i, &want) in worth.iter().enumerate() {
+        assert_close(phi.values()[i], want, tol, "shapley");
+    }
+    assert!(phi.efficiency_residual().abs() <= tol);
+    let beta = scores.banzhaf();
+    for (i, &want) in worth.iter().enumerate() {
+        assert_close(beta.values()[i], want, tol, "banzhaf");
+    }
+}
