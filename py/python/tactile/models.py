@@ -1,0 +1,211 @@
+"""The paper's three predictor architectures, in PyTorch.
+
+Every network maps a normalised window ``x`` of shape ``[batch, W, n_in]`` to a
+Gaussian per output channel and horizon step: ``mean`` and ``log_var`` of shape
+``[batch, H, n_out]``, in normalised units (see ``docs/bundle.md``).
+
+- ``fc``: a fully connected network, 12 hidden layers x 100 ReLU units, dropout.
+- ``resnet``: ResNet-32 as a residual MLP: a stem, 15 residual blocks of two
+  linear layers each and the head make 32 weight layers; He (Kaiming)
+  initialisation.
+- ``lstm``: two stacked LSTM layers of 128 units and a dense linear head on the
+  last hidden state. :class:`LstmStep` is the same network advanced one time
+  step per call with the state ``(h, c)`` explicit, the form the gateway runs.
+
+All three add a fixed skip from the last input sample to the mean of the
+output channels that are also inputs, so the head learns the change from the
+last sample (zero output = zero-order hold). The skip is a constant selection
+matrix, part of the exported graph.
+
+Torch is imported here; import this module only when training.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+__all__ = [
+    "ARCHITECTURES",
+    "FcNet",
+    "LstmNet",
+    "LstmStep",
+    "ResNetMlp",
+    "build_model",
+    "skip_matrix",
+]
+
+ARCHITECTURES = ("fc", "resnet", "lstm")
+
+LOG_VAR_MIN = -14.0
+LOG_VAR_MAX = 6.0
+
+
+def skip_matrix(input_channels: Sequence[str], output_channels: Sequence[str]) -> torch.Tensor:
+    """``[n_in, n_out]`` 0/1 matrix: 1 where an output channel is that input channel.
+
+    Input and output normalisation of one channel use the same training-split
+    statistics, so the last normalised input value is the zero-order hold of
+    that output in normalised units.
+    """
+    s = torch.zeros(len(input_channels), len(output_channels))
+    for j, name in enumerate(output_channels):
+        if name in input_channels:
+            s[list(input_channels).index(name), j] = 1.0
+    return s
+
+
+class _GaussianHead(nn.Module):
+    """Splits ``2 * H * n_out`` features into (mean, log_var) and adds the skip."""
+
+    def __init__(self, features: int, horizon: int, skip: torch.Tensor) -> None:
+        super().__init__()
+        self.horizon = horizon
+        self.n_out = skip.shape[1]
+        self.linear = nn.Linear(features, 2 * horizon * self.n_out)
+        self.register_buffer("skip", skip.clone())
+        # Start at the zero-order hold with unit variance: a sane point for SGD.
+        nn.init.zeros_(self.linear.bias)
+        with torch.no_grad():
+            self.linear.weight.mul_(0.1)
+
+    def forward(self, z: torch.Tensor, last: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        out = self.linear(z).reshape(-1, 2, self.horizon, self.n_out)
+        hold = (last @ self.skip).unsqueeze(1)
+        mean = out[:, 0] + hold
+        log_var = torch.clamp(out[:, 1], LOG_VAR_MIN, LOG_VAR_MAX)
+        return mean, log_var
+
+
+class FcNet(nn.Module):
+    """12 x 100 ReLU fully connected network with dropout."""
+
+    def __init__(
+        self,
+        window: int,
+        skip: torch.Tensor,
+        horizon: int,
+        layers: int = 12,
+        width: int = 100,
+        dropout: float = 0.1,
+    ) -> None:
+        super().__init__()
+        n_in = skip.shape[0]
+        blocks: list[nn.Module] = []
+        features = window * n_in
+        for _ in range(layers):
+            blocks += [nn.Linear(features, width), nn.ReLU(), nn.Dropout(dropout)]
+            features = width
+        self.body = nn.Sequential(*blocks)
+        self.head = _GaussianHead(width, horizon, skip)
+        for m in self.body:
+            if isinstance(m, nn.Linear):
+                nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+                nn.init.zeros_(m.bias)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.head(self.body(torch.flatten(x, 1)), x[:, -1, :])
+
+
+class _ResidualBlock(nn.Module):
+    def __init__(self, width: int, dropout: float) -> None:
+        super().__init__()
+        self.fc1 = nn.Linear(width, width)
+        self.fc2 = nn.Linear(width, width)
+        self.drop = nn.Dropout(dropout)
+        nn.init.kaiming_normal_(self.fc1.weight, nonlinearity="relu")
+        nn.init.kaiming_normal_(self.fc2.weight, nonlinearity="relu")
+        # Scaled second layer keeps the residual sum's variance bounded over 15 blocks.
+        with torch.no_grad():
+            self.fc2.weight.mul_(0.2)
+        nn.init.zeros_(self.fc1.bias)
+        nn.init.zeros_(self.fc2.bias)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        return torch.relu(z + self.fc2(self.drop(torch.relu(self.fc1(z)))))
+
+
+class ResNetMlp(nn.Module):
+    """ResNet-32 as a residual MLP (stem + 15 two-layer blocks + head), He init."""
+
+    def __init__(
+        self,
+        window: int,
+        skip: torch.Tensor,
+        horizon: int,
+        blocks: int = 15,
+        width: int = 64,
+        dropout: float = 0.1,
+    ) -> None:
+        super().__init__()
+        n_in = skip.shape[0]
+        self.stem = nn.Linear(window * n_in, width)
+        nn.init.kaiming_normal_(self.stem.weight, nonlinearity="relu")
+        nn.init.zeros_(self.stem.bias)
+        self.blocks = nn.Sequential(*[_ResidualBlock(width, dropout) for _ in range(blocks)])
+        self.head = _GaussianHead(width, horizon, skip)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        z = torch.relu(self.stem(torch.flatten(x, 1)))
+        return self.head(self.blocks(z), x[:, -1, :])
+
+
+class LstmNet(nn.Module):
+    """2 x 128 LSTM over the window, dense linear head on the last hidden state."""
+
+    def __init__(
+        self,
+        window: int,
+        skip: torch.Tensor,
+        horizon: int,
+        layers: int = 2,
+        hidden: int = 128,
+        dropout: float = 0.1,
+    ) -> None:
+        super().__init__()
+        del window  # the recurrence runs over any window length
+        self.layers = layers
+        self.hidden = hidden
+        self.lstm = nn.LSTM(skip.shape[0], hidden, layers, batch_first=True, dropout=dropout)
+        self.head = _GaussianHead(hidden, horizon, skip)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        y, _ = self.lstm(x)
+        return self.head(y[:, -1, :], x[:, -1, :])
+
+
+class LstmStep(nn.Module):
+    """One time step of :class:`LstmNet` with the state explicit (the streaming export)."""
+
+    def __init__(self, net: LstmNet) -> None:
+        super().__init__()
+        self.lstm = net.lstm
+        self.head = net.head
+
+    def forward(
+        self, x: torch.Tensor, h0: torch.Tensor, c0: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        y, (h1, c1) = self.lstm(x, (h0, c0))
+        mean, log_var = self.head(y[:, -1, :], x[:, -1, :])
+        return mean, log_var, h1, c1
+
+
+def build_model(
+    architecture: str,
+    window: int,
+    horizon: int,
+    input_channels: Sequence[str],
+    output_channels: Sequence[str],
+    dropout: float = 0.1,
+) -> nn.Module:
+    """The network for ``architecture`` (one of :data:`ARCHITECTURES`)."""
+    skip = skip_matrix(input_channels, output_channels)
+    if architecture == "fc":
+        return FcNet(window, skip, horizon, dropout=dropout)
+    if architecture == "resnet":
+        return ResNetMlp(window, skip, horizon, dropout=dropout)
+    if architecture == "lstm":
+        return LstmNet(window, skip, horizon, dropout=dropout)
+    raise ValueError(f"unknown architecture {architecture!r}; expected one of {ARCHITECTURES}")

@@ -1,0 +1,223 @@
+"""Training a network to mimic the GP oracle with the Monte-Carlo JSD loss.
+
+The pipeline (``paper.md``, method steps 1-2): chronological split, training
+normalisation, windows of W = 10 selected channels, the oracle
+(:class:`tactile.oracle.WindowGp`, subset of data) labels every training and
+validation window with its posterior ``N(mu_P, sigma_P^2)``; the network is
+trained on those labels only (it never sees a ground-truth target) with the
+loss ``mean JSD(P_GP || Q_NN)`` of :func:`tactile.jsd.jsd_monte_carlo`, by SGD
+(momentum 0.9, lr 0.01, batch 32, dropout), early-stopped on the validation
+JSD against the oracle, seeded, with a tqdm bar and a checkpoint of the best
+epoch.
+
+Torch is imported inside the functions, so ``import tactile.train`` is cheap.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tactile.data import Normaliser, Recording, data_digest, qualified, split_chronological, windows
+from tactile.oracle import WindowGp
+
+__all__ = ["Prepared", "TrainConfig", "TrainedModel", "prepare", "predict_normalised", "train_gp_nn"]
+
+
+@dataclass
+class TrainConfig:
+    """Hyperparameters of one training run (paper defaults)."""
+
+    architecture: str = "fc"
+    method: str = "gp-sfv"
+    window: int = 10
+    horizon: int = 10
+    epochs: int = 40
+    patience: int = 5
+    lr: float = 0.01
+    momentum: float = 0.9
+    batch_size: int = 32
+    mc_samples: int = 16
+    dropout: float = 0.1
+    seed: int = 0
+    max_train_windows: int = 12000
+    oracle_n_opt: int = 150
+    oracle_n_cond: int = 800
+    threads: int = 1
+    checkpoint_dir: Path | None = None
+    progress: bool = True
+    command: str = ""
+
+
+@dataclass
+class Prepared:
+    """One side's data, split, normalised and windowed."""
+
+    side: str
+    channels: tuple[str, ...]
+    inputs: np.ndarray  # indices of the input channels in schema order
+    normaliser: Normaliser
+    split_raw: object
+    train_x: np.ndarray
+    train_y: np.ndarray
+    val_x: np.ndarray
+    val_y: np.ndarray
+    digest: str
+
+    @property
+    def input_names(self) -> list[str]:
+        return qualified(self.side, [self.channels[i] for i in self.inputs])
+
+    @property
+    def output_names(self) -> list[str]:
+        return qualified(self.side, self.channels)
+
+
+def prepare(rec: Recording, side: str, inputs, window: int = 10, horizon: int = 10,
+            max_train_windows: int | None = None) -> Prepared:
+    """Split, normalise and window one side of ``rec`` with the input channel indices ``inputs``."""
+    if side not in rec.sides:
+        raise ValueError(f"recording {rec.name!r} has no {side} side (has {sorted(rec.sides)})")
+    trace = rec.sides[side]
+    split = split_chronological(trace.values)
+    norm = Normaliser.fit(split.train)
+    inputs = np.asarray(sorted(inputs), dtype=np.int64)
+    if len(inputs) == 0:
+        raise ValueError("at least one input channel is needed")
+    tx, ty = windows(norm.apply(split.train), window, horizon)
+    if max_train_windows and len(tx) > max_train_windows:
+        stride = math.ceil(len(tx) / max_train_windows)
+        tx, ty = tx[::stride], ty[::stride]
+    vx, vy = windows(norm.apply(split.validation), window, horizon, stride=horizon)
+    return Prepared(side, trace.channels, inputs, norm, split,
+                    np.ascontiguousarray(tx[:, :, inputs]), np.ascontiguousarray(ty),
+                    np.ascontiguousarray(vx[:, :, inputs]), np.ascontiguousarray(vy),
+                    data_digest(split.train))
+
+
+@dataclass
+class TrainedModel:
+    """A trained network and everything a bundle needs to describe it."""
+
+    model: object
+    config: TrainConfig
+    side: str
+    channels: tuple[str, ...]
+    input_names: list[str]
+    output_names: list[str]
+    input_mean: np.ndarray
+    input_std: np.ndarray
+    output_mean: np.ndarray
+    output_std: np.ndarray
+    digest: str
+    history: list[dict] = field(default_factory=list)
+    train_seconds: float = 0.0
+    oracle_seconds: float = 0.0
+
+
+def _torch_setup(threads: int, seed: int):
+    import torch
+
+    torch.set_num_threads(max(1, threads))
+    torch.manual_seed(seed)
+    return torch
+
+
+def predict_normalised(model, x: np.ndarray, batch: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+    """Network mean and variance ``[k, H, C]`` (normalised units) for windows ``x`` ``[k, W, n_in]``."""
+    import torch
+
+    model.eval()
+    means, vars_ = [], []
+    with torch.no_grad():
+        for i in range(0, len(x), batch):
+            m, lv = model(torch.as_tensor(x[i : i + batch], dtype=torch.float32))
+            means.append(m.double().numpy())
+            vars_.append(torch.exp(lv).double().numpy())
+    return np.concatenate(means), np.concatenate(vars_)
+
+
+def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> TrainedModel:
+    """Train ``config.architecture`` on the GP oracle's posterior for one side of ``rec``."""
+    from tqdm.auto import tqdm
+
+    from tactile.jsd import jsd_monte_carlo
+    from tactile.models import build_model
+
+    torch = _torch_setup(config.threads, config.seed)
+    data = prepare(rec, side, inputs, config.window, config.horizon, config.max_train_windows)
+    started = time.perf_counter()
+    gp = WindowGp(data.inputs, len(data.channels), config.horizon)
+    gp.fit(data.train_x, data.train_y, n_opt=config.oracle_n_opt, n_cond=config.oracle_n_cond,
+           seed=config.seed)
+    train_labels = gp.predict(data.train_x)
+    val_labels = gp.predict(data.val_x)
+    oracle_seconds = time.perf_counter() - started
+
+    model = build_model(config.architecture, config.window, config.horizon, data.input_names,
+                        data.output_names, dropout=config.dropout)
+    opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum)
+    f32 = torch.float32
+    tx = torch.as_tensor(data.train_x, dtype=f32)
+    tmu = torch.as_tensor(train_labels.mean, dtype=f32)
+    tlv = torch.log(torch.as_tensor(train_labels.var, dtype=f32))
+    vx = torch.as_tensor(data.val_x, dtype=f32)
+    vmu = torch.as_tensor(val_labels.mean, dtype=f32)
+    vlv = torch.log(torch.as_tensor(val_labels.var, dtype=f32))
+    gen = torch.Generator().manual_seed(config.seed)
+    val_eps = torch.randn((64, *vmu.shape), generator=torch.Generator().manual_seed(config.seed + 1))
+
+    def validation_loss() -> float:
+        model.eval()
+        with torch.no_grad():
+            m, lv = model(vx)
+            return float(jsd_monte_carlo(vmu, vlv, m, lv, eps=val_eps).mean())
+
+    best = (validation_loss(), 0, {k: v.clone() for k, v in model.state_dict().items()})
+    history = [{"epoch": 0, "train_jsd": float("nan"), "val_jsd": best[0]}]
+    stale = 0
+    bar = tqdm(range(1, config.epochs + 1), desc=f"{side} {config.architecture}",
+               disable=not config.progress, leave=False)
+    for epoch in bar:
+        model.train()
+        order = torch.randperm(len(tx), generator=gen)
+        total, count = 0.0, 0
+        for i in range(0, len(order), config.batch_size):
+            b = order[i : i + config.batch_size]
+            m, lv = model(tx[b])
+            loss = jsd_monte_carlo(tmu[b], tlv[b], m, lv, samples=config.mc_samples,
+                                   generator=gen).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(b)
+            count += len(b)
+        val = validation_loss()
+        history.append({"epoch": epoch, "train_jsd": total / count, "val_jsd": val})
+        bar.set_postfix(train=f"{total / count:.4f}", val=f"{val:.4f}")
+        if val < best[0] - 1e-5:
+            best = (val, epoch, {k: v.clone() for k, v in model.state_dict().items()})
+            stale = 0
+            if config.checkpoint_dir is not None:
+                Path(config.checkpoint_dir).mkdir(parents=True, exist_ok=True)
+                torch.save({"epoch": epoch, "model": best[2], "optimiser": opt.state_dict(),
+                            "val_jsd": val}, Path(config.checkpoint_dir) / "checkpoint.pt")
+        else:
+            stale += 1
+            if stale >= config.patience:
+                break
+    bar.close()
+    model.load_state_dict(best[2])
+    model.eval()
+    norm = data.normaliser
+    return TrainedModel(
+        model=model, config=config, side=side, channels=data.channels,
+        input_names=data.input_names, output_names=data.output_names,
+        input_mean=norm.mean[data.inputs], input_std=norm.std[data.inputs],
+        output_mean=norm.mean, output_std=norm.std, digest=data.digest, history=history,
+        train_seconds=time.perf_counter() - started - oracle_seconds, oracle_seconds=oracle_seconds,
+    )
