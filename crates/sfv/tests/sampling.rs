@@ -135,8 +135,8 @@ fn forty_players_are_estimated_without_a_table() {
     let worth: Vec<f64> = (0..m).map(|i| 0.01 * i as f64).collect();
     let additive = |s: Coalition| s.members().map(|i| worth[i]).sum::<f64>();
     let est = sample_permutations(names(m), additive, SamplingOptions::new(20, 8)).unwrap();
-    for i in 0..m {
-        assert!((est.values()[i] - worth[i]).abs() < 1e-12);
+    for (i, &w) in worth.iter().enumerate() {
+        assert!((est.values()[i] - w).abs() < 1e-12);
         assert!(est.standard_errors()[i] < 1e-12);
     }
     // One left glove, 39 right gloves: phi_left = 39/40.
