@@ -7,9 +7,11 @@
 
 // ---- signal-core owns the modules and re-exports below ----
 mod schema;
+mod trace;
 mod wire;
 
 pub use schema::{Axis, Channel, ChannelKind, Schema, SchemaError, Side, split_qualified};
+pub use trace::{Trace, TraceError, TracePair};
 pub use wire::{
     MAX_CHANNELS, PredictorId, Reject, RejectReason, SAMPLE_LAYOUT, SAMPLE_SIZE, SAMPLE_TYPE_NAME,
     Sample, SampleFlags, WIRE_VERSION, WireError,
