@@ -21,7 +21,7 @@ struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Duration of each task, seconds.
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     seconds: f64,
     /// Seed of every random draw; task `k` uses `seed + k`.
     #[arg(long, default_value_t = 0)]
@@ -63,8 +63,8 @@ fn run(args: Args) -> Result<()> {
         fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let client = dir.join(format!("{}Client.csv", task.folder()));
         let server = dir.join(format!("{}Server.csv", task.folder()));
-        write_side(&client, &sim, &sim.operator, "PacketRate")?;
-        write_side(&server, &sim, &sim.robot, "ForcePacketRate")?;
+        write_side(&client, &sim, &sim.pair.operator.data, "PacketRate")?;
+        write_side(&server, &sim, &sim.pair.robot.data, "ForcePacketRate")?;
         let contact = sim.truth.touch.iter().filter(|t| t.any()).count();
         println!(
             "{:34} {} samples, robot in contact {:5.1} %, seed {seed} -> {}",

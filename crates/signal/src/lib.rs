@@ -18,3 +18,14 @@ pub use wire::{
 };
 
 // ---- signal-sim owns the modules and re-exports below ----
+mod impairment;
+mod sim;
+
+pub use impairment::{
+    DelayConfig, Delivery, DuplicateConfig, Fate, Impairment, ImpairmentConfig, ImpairmentError,
+    JitterConfig, Link, LossConfig, ReorderConfig, Schedule, Timeliness, TimelinessCounts,
+};
+pub use sim::{
+    DeviceConfig, EnvironmentConfig, GroundTruth, HandConfig, RobotConfig, SIM_CHANNELS,
+    SensorConfig, SimConfig, SimError, Simulation, Task, Touch, simulate,
+};

@@ -22,6 +22,17 @@ fn schedule(config: ImpairmentConfig, n: usize, seed: u64) -> Schedule {
         .expect("positive period")
 }
 
+/// The error and its sources, as `anyhow`'s `{:#}` prints them.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        out += &format!(": {s}");
+        source = s.source();
+    }
+    out
+}
+
 fn lost(s: &Schedule) -> Vec<bool> {
     s.fates().iter().map(|f| f.is_lost()).collect()
 }
@@ -464,11 +475,12 @@ fn changing_the_loss_model_keeps_the_delays_of_survivors() {
 fn bad_configurations_name_the_offending_field() {
     let unknown =
         ImpairmentConfig::from_toml_str("[loss]\nmodel = \"bernoulli\"\nprobabilty = 0.1\n");
-    let msg = unknown.unwrap_err().to_string();
-    assert!(msg.contains("probabilty"), "{msg}");
+    let err = unknown.unwrap_err();
+    assert!(matches!(err, ImpairmentError::Toml { .. }));
+    assert!(chain(&err).contains("probabilty"), "{}", chain(&err));
 
     let unknown_section = ImpairmentConfig::from_toml_str("[latency]\nbase-ms = 1.0\n");
-    assert!(unknown_section.unwrap_err().to_string().contains("latency"));
+    assert!(chain(&unknown_section.unwrap_err()).contains("latency"));
 
     let cases = [
         (gilbert(0.0, 0.5, 0.0, 1.0), "loss.p-good-to-bad"),

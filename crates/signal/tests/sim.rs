@@ -12,6 +12,17 @@ fn all_tasks(config: &SimConfig, seed: u64) -> Vec<Simulation> {
     Task::ALL.iter().map(|&t| run(t, config, seed)).collect()
 }
 
+/// The error and its sources, as `anyhow`'s `{:#}` prints them.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        out += &format!(": {s}");
+        source = s.source();
+    }
+    out
+}
+
 fn xyz(row: &[f64], offset: usize) -> [f64; 3] {
     [row[offset], row[offset + 1], row[offset + 2]]
 }
@@ -235,8 +246,8 @@ fn the_same_seed_gives_identical_traces_and_another_seed_does_not() {
         let b = simulate(task, &config, 3.0, 99).unwrap();
         assert_eq!(a, b, "{task}");
         let c = simulate(task, &config, 3.0, 100).unwrap();
-        assert_ne!(a.operator, c.operator, "{task}");
-        assert_ne!(a.robot, c.robot, "{task}");
+        assert_ne!(a.pair.operator, c.pair.operator, "{task}");
+        assert_ne!(a.pair.robot, c.pair.robot, "{task}");
     }
 }
 
@@ -249,8 +260,12 @@ fn any_duration_gives_that_many_samples_and_a_prefix_of_longer_runs() {
     assert_eq!(long.len(), 61_000);
     // Every random stream is consumed in time order, so a shorter run is a
     // prefix of a longer one with the same seed.
-    assert_eq!(short.operator[..], long.operator[..short.operator.len()]);
-    assert_eq!(short.robot[..], long.robot[..short.robot.len()]);
+    let prefix = |t: &tactile_signal::Trace, n: usize| t.data[..n * t.channels()].to_vec();
+    assert_eq!(
+        short.pair.operator.data,
+        prefix(&long.pair.operator, short.len())
+    );
+    assert_eq!(short.pair.robot.data, prefix(&long.pair.robot, short.len()));
     assert_eq!(short.truth.touch[..], long.truth.touch[..short.len()]);
 }
 
@@ -301,6 +316,14 @@ fn device_positions_are_quantised_and_inside_the_workspace() {
     // The robot is not quantised.
     let sim = run(Task::HorizontalMovementSlow, &SimConfig::default(), 8);
     let q = SimConfig::default().device.quantum_m;
+    assert_eq!(
+        sim.pair.operator.schema,
+        tactile_signal::Schema::paper_default(tactile_signal::Side::Operator)
+    );
+    assert_eq!(
+        sim.pair.robot.schema,
+        tactile_signal::Schema::paper_default(tactile_signal::Side::Robot)
+    );
     let off_grid = (0..sim.len())
         .filter(|&i| {
             let s = sim.robot_row(i)[0] / q;
@@ -315,8 +338,8 @@ fn the_velocity_channel_follows_the_position_channel() {
     let config = SimConfig::default();
     for task in [Task::HorizontalMovementSlow, Task::TappingMaxStiffnessZ] {
         let sim = run(task, &config, 9);
-        for (side, rows) in [("operator", &sim.operator), ("robot", &sim.robot)] {
-            let row = |i: usize| &rows[i * 9..(i + 1) * 9];
+        for (side, trace) in [("operator", &sim.pair.operator), ("robot", &sim.pair.robot)] {
+            let row = |i: usize| trace.row(i);
             let n = sim.len();
             // Compare the mean velocity over 20 ms with the position change.
             let mut err = 0.0;
@@ -436,8 +459,10 @@ fn the_configuration_loads_from_toml_and_rejects_unknown_fields() {
     assert_eq!(SimConfig::from_toml_str(&text).unwrap(), config);
 
     let err = SimConfig::from_toml_str("[robot]\nkp = 900.0\n").unwrap_err();
-    assert!(err.to_string().contains("kp"), "{err}");
+    assert!(matches!(err, SimError::Toml { .. }));
+    assert!(chain(&err).contains("kp"), "{}", chain(&err));
     let err = SimConfig::from_toml_path("/nonexistent/sim.toml").unwrap_err();
+    assert!(matches!(err, SimError::Io { .. }));
     assert!(err.to_string().contains("/nonexistent/sim.toml"));
 }
 

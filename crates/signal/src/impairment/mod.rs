@@ -21,7 +21,7 @@ pub enum ImpairmentError {
         reason: &'static str,
     },
     /// The TOML text does not describe an impairment configuration.
-    #[error("impairment configuration {origin}: {source}")]
+    #[error("invalid impairment configuration in {origin}")]
     Toml {
         /// Where the text came from (a path, or `<string>`).
         origin: String,
@@ -30,7 +30,7 @@ pub enum ImpairmentError {
         source: toml::de::Error,
     },
     /// A configuration file cannot be read.
-    #[error("cannot read impairment configuration {path}: {source}")]
+    #[error("cannot read impairment configuration {path}")]
     Io {
         /// The file.
         path: std::path::PathBuf,

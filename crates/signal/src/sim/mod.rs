@@ -16,6 +16,8 @@ pub use config::{
 };
 pub use plant::Touch;
 
+use crate::schema::{Schema, Side};
+use crate::trace::{Trace, TraceError, TracePair};
 use operator::Tremor;
 use plant::{Environment, Hand, Robot, Vec3, norm};
 
@@ -118,7 +120,7 @@ pub enum SimError {
         seconds: f64,
     },
     /// The TOML text does not describe a simulator configuration.
-    #[error("simulator configuration {origin}: {source}")]
+    #[error("invalid simulator configuration in {origin}")]
     Toml {
         /// Where the text came from (a path, or `<string>`).
         origin: String,
@@ -127,7 +129,7 @@ pub enum SimError {
         source: toml::de::Error,
     },
     /// A configuration file cannot be read.
-    #[error("cannot read simulator configuration {path}: {source}")]
+    #[error("cannot read simulator configuration {path}")]
     Io {
         /// The file.
         path: std::path::PathBuf,
@@ -135,6 +137,9 @@ pub enum SimError {
         #[source]
         source: std::io::Error,
     },
+    /// The output could not be assembled into a trace pair.
+    #[error("assembling the simulated traces")]
+    Trace(#[from] TraceError),
     /// The closed loop diverged (the robot left the workspace by more than a
     /// metre or a state became non-finite): the gains, delay and stiffness
     /// chosen make the teleoperator unstable.
@@ -159,8 +164,9 @@ pub struct GroundTruth {
     pub touch: Vec<Touch>,
 }
 
-/// Both sides of one simulated task, `n × 9` row-major in the paper's
-/// default channel order `p_x p_y p_z v_x v_y v_z f_x f_y f_z`.
+/// Both sides of one simulated task as a [`TracePair`] in the paper's
+/// default schema ([`Schema::paper_default`], `p_x p_y p_z v_x v_y v_z f_x
+/// f_y f_z`, SI units), both starting at `t0_ns = 0`, plus the ground truth.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Simulation {
     /// The task.
@@ -169,10 +175,9 @@ pub struct Simulation {
     pub seed: u64,
     /// The configuration used.
     pub config: SimConfig,
-    /// Operator rows: device position, velocity, rendered force.
-    pub operator: Vec<f64>,
-    /// Robot rows: robot position, velocity, sensed force.
-    pub robot: Vec<f64>,
+    /// Operator rows (device position, velocity, rendered force) and robot
+    /// rows (robot position, velocity, sensed force).
+    pub pair: TracePair,
     /// The hidden state behind the rows.
     pub truth: GroundTruth,
 }
@@ -183,22 +188,27 @@ pub const SIM_CHANNELS: usize = 9;
 impl Simulation {
     /// Number of samples per side.
     pub fn len(&self) -> usize {
-        self.operator.len() / SIM_CHANNELS
+        self.pair.len()
     }
 
     /// Whether there are no samples.
     pub fn is_empty(&self) -> bool {
-        self.operator.is_empty()
+        self.pair.is_empty()
     }
 
-    /// Operator sample `n`.
+    /// Operator sample `n` (panics if out of range, like slice indexing).
     pub fn operator_row(&self, n: usize) -> &[f64] {
-        &self.operator[n * SIM_CHANNELS..(n + 1) * SIM_CHANNELS]
+        self.pair.operator.row(n)
     }
 
-    /// Robot sample `n`.
+    /// Robot sample `n` (panics if out of range, like slice indexing).
     pub fn robot_row(&self, n: usize) -> &[f64] {
-        &self.robot[n * SIM_CHANNELS..(n + 1) * SIM_CHANNELS]
+        self.pair.robot.row(n)
+    }
+
+    /// The trace pair, dropping the ground truth.
+    pub fn into_pair(self) -> TracePair {
+        self.pair
     }
 
     /// The one-way delay in whole samples (rounded).
@@ -266,17 +276,12 @@ pub fn simulate(
     let mut v_est = [0.0; 3];
     let mut xi = tremor.next(&mut tremor_rng);
 
-    let mut sim = Simulation {
-        task,
-        seed,
-        config: *config,
-        operator: Vec::with_capacity(n * SIM_CHANNELS),
-        robot: Vec::with_capacity(n * SIM_CHANNELS),
-        truth: GroundTruth {
-            intent: Vec::with_capacity(n),
-            contact_force: Vec::with_capacity(n),
-            touch: Vec::with_capacity(n),
-        },
+    let mut operator_rows = Vec::with_capacity(n * SIM_CHANNELS);
+    let mut robot_rows = Vec::with_capacity(n * SIM_CHANNELS);
+    let mut truth = GroundTruth {
+        intent: Vec::with_capacity(n),
+        contact_force: Vec::with_capacity(n),
+        touch: Vec::with_capacity(n),
     };
     let render = |f: Vec3| {
         let g = f.map(|c| c * device.force_gain);
@@ -305,13 +310,13 @@ pub fn simulate(
         if norm(sensed) < config.sensor.deadband_n {
             sensed = [0.0; 3];
         }
-        sim.robot.extend_from_slice(&robot.x);
-        sim.robot.extend_from_slice(&robot.v);
-        sim.robot.extend_from_slice(&sensed);
+        robot_rows.extend_from_slice(&robot.x);
+        robot_rows.extend_from_slice(&robot.v);
+        robot_rows.extend_from_slice(&sensed);
         let (intent, _) = script.at(t);
-        sim.truth.intent.push(intent);
-        sim.truth.contact_force.push(f_env);
-        sim.truth.touch.push(touch);
+        truth.intent.push(intent);
+        truth.contact_force.push(f_env);
+        truth.touch.push(touch);
         backward.push_back((step0 + delay, sensed));
 
         while let Some(&(arrival, f)) = backward.front() {
@@ -328,9 +333,9 @@ pub fn simulate(
             }
         }
         previous_p = p;
-        sim.operator.extend_from_slice(&p);
-        sim.operator.extend_from_slice(&v_est);
-        sim.operator.extend_from_slice(&render(received_force));
+        operator_rows.extend_from_slice(&p);
+        operator_rows.extend_from_slice(&v_est);
+        operator_rows.extend_from_slice(&render(received_force));
         forward.push_back((step0 + delay, p, v_est));
 
         for k in 0..substeps {
@@ -362,5 +367,16 @@ pub fn simulate(
             return Err(SimError::Unstable { task, time_s: t });
         }
     }
-    Ok(sim)
+    let trace = |side, rows| Trace::new(Schema::paper_default(side), config.rate_hz, 0, rows);
+    let pair = TracePair::new(
+        trace(Side::Operator, operator_rows)?,
+        trace(Side::Robot, robot_rows)?,
+    )?;
+    Ok(Simulation {
+        task,
+        seed,
+        config: *config,
+        pair,
+        truth,
+    })
 }
