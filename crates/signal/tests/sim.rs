@@ -176,14 +176,21 @@ fn the_robot_tracks_the_delayed_operator_within_the_pd_bound() {
                 }
             }
             // The error e = p_c - x_r of a PD loop with velocity feed-forward obeys
-            // m ë + (K_d + b) ė + K_p e = m p̈_c + b ṗ_c; the defaults are
-            // overdamped, so |e| ≤ (m a + b v) / K_p per axis. Allow a factor of
-            // two for tremor and the device's filtered velocity, plus the
-            // within-sample hold (v T) and the encoder quantum, on three axes.
+            // m ë + (K_d + b) ė + K_p e = m p̈_c + b ṗ_c + K_d δv, where δv ≈ a τ_f is
+            // the lag of the device's low-pass velocity (τ_f = 1 / (2π f_c)). The
+            // defaults are overdamped (no overshoot), so per axis
+            // |e| ≤ (m a + b v + K_d a τ_f) / K_p, plus the within-sample hold
+            // (v T) and the encoder quantum; √3 combines the three axes.
             let r = &config.robot;
-            let per_axis = 2.0 * (r.mass_kg * a_max + r.damping_ns_per_m * v_max) / r.kp_n_per_m
-                + v_max * dt
-                + config.device.quantum_m;
+            let tau_f = 1.0 / (2.0 * std::f64::consts::PI * config.device.velocity_cutoff_hz);
+            let zeta =
+                (r.kd_ns_per_m + r.damping_ns_per_m) / (2.0 * (r.kp_n_per_m * r.mass_kg).sqrt());
+            assert!(zeta >= 1.0, "the bound assumes an overdamped follower");
+            let per_axis =
+                (r.mass_kg * a_max + r.damping_ns_per_m * v_max + r.kd_ns_per_m * a_max * tau_f)
+                    / r.kp_n_per_m
+                    + v_max * dt
+                    + config.device.quantum_m;
             let bound = 3f64.sqrt() * per_axis;
             let errors = tracking_errors(&sim, lag);
             assert!(!errors.is_empty(), "{task}: never in free air");
@@ -477,4 +484,74 @@ fn tasks_are_found_by_any_of_their_names() {
         Some(Task::TappingMaxStiffnessYZ)
     );
     assert_eq!(Task::from_name("juggling"), None);
+}
+
+mod properties {
+    use proptest::prelude::*;
+    use tactile_signal::{SimConfig, Task, simulate};
+
+    fn any_config() -> impl Strategy<Value = SimConfig> {
+        (
+            0.0..20.0f64,
+            0.0..0.5f64,
+            1e-6..1e-4f64,
+            0.03..0.06f64,
+            0.0..0.05f64,
+            (0.0..0.5f64, 0.3..1.0f64),
+        )
+            .prop_map(|(delay_ms, gain, quantum, half, noise, (mu, mass))| {
+                let mut c = SimConfig {
+                    delay_ms,
+                    ..SimConfig::default()
+                };
+                c.device.force_gain = gain;
+                c.device.quantum_m = quantum;
+                c.device.workspace_half_width_m = half;
+                c.sensor.noise_std_n = noise;
+                // Far enough above the noise that free air reads zero.
+                c.sensor.deadband_n = 8.0 * noise;
+                c.environment.friction_coefficient = mu;
+                c.robot.mass_kg = mass;
+                c
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        #[test]
+        fn physical_invariants_hold_for_any_configuration_and_seed(
+            config in any_config(),
+            task in prop::sample::select(Task::ALL.to_vec()),
+            seed in any::<u64>(),
+        ) {
+            let sim = simulate(task, &config, 2.0, seed).unwrap();
+            prop_assert_eq!(sim.len(), 2000);
+            let half = config.device.workspace_half_width_m;
+            let q = config.device.quantum_m;
+            for i in 0..sim.len() {
+                let op = sim.operator_row(i);
+                let rob = sim.robot_row(i);
+                let touch = sim.truth.touch[i];
+                let f = sim.truth.contact_force[i];
+                for &p in &op[..3] {
+                    prop_assert!(p.abs() <= half * (1.0 + 1e-12));
+                    prop_assert!(((p / q) - (p / q).round()).abs() < 1e-6);
+                }
+                let rendered = (op[6] * op[6] + op[7] * op[7] + op[8] * op[8]).sqrt();
+                prop_assert!(rendered <= config.device.max_force_n * (1.0 + 1e-12));
+                if !touch.any() {
+                    prop_assert_eq!(f, [0.0; 3]);
+                    prop_assert_eq!(&rob[6..], &[0.0; 3][..]);
+                }
+                if touch.floor && !touch.wall {
+                    prop_assert!(f[2] >= 0.0);
+                }
+                if touch.wall && !touch.floor {
+                    prop_assert!(f[1] <= 0.0);
+                }
+                prop_assert!(op.iter().chain(rob).all(|v| v.is_finite()));
+            }
+        }
+    }
 }
