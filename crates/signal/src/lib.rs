@@ -6,10 +6,16 @@
 #![deny(missing_docs)]
 
 // ---- signal-core owns the modules and re-exports below ----
+mod formats;
 mod schema;
 mod trace;
 mod wire;
 
+pub use formats::{
+    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, FormatError, PaperCsvOptions,
+    TimeUnit, read_client_server, read_delimited, read_iotactilesim, read_npy, write_client_server,
+    write_delimited, write_npy, write_paper_csv,
+};
 pub use schema::{Axis, Channel, ChannelKind, Schema, SchemaError, Side, split_qualified};
 pub use trace::{Trace, TraceError, TracePair};
 pub use wire::{
