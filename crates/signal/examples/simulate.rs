@@ -7,12 +7,11 @@
 //! ```
 
 use std::fs;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use tactile_signal::{SIM_CHANNELS, SimConfig, Simulation, Task, simulate};
+use tactile_signal::{PaperCsvOptions, SimConfig, Task, simulate, write_client_server};
 
 /// Simulate the seven teleoperation tasks and write them as Client/Server CSV pairs.
 #[derive(Debug, Parser)]
@@ -29,6 +28,13 @@ struct Args {
     /// Simulator configuration (TOML); defaults when absent.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Server clock minus client clock, µs, added to the Server time stamps
+    /// (the paper's two sides run on independent clocks).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    server_clock_offset_us: i64,
+    /// Standard deviation of the time-stamp jitter written to both files, µs.
+    #[arg(long, default_value_t = 0.0)]
+    timestamp_jitter_us: f64,
 }
 
 fn main() {
@@ -49,8 +55,9 @@ fn run(args: Args) -> Result<()> {
     fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let used = toml::to_string(&config).context("serialising the configuration")?;
     let header = format!(
-        "# tactile-signal simulate: seconds = {}, seed = {} (task k uses seed + k)\n",
-        args.seconds, args.seed
+        "# tactile-signal simulate: seconds = {}, seed = {} (task k uses seed + k), \
+         server clock offset = {} us, time-stamp jitter = {} us\n",
+        args.seconds, args.seed, args.server_clock_offset_us, args.timestamp_jitter_us
     );
     fs::write(args.out.join("sim.toml"), header + &used)
         .with_context(|| format!("writing {}", args.out.join("sim.toml").display()))?;
@@ -63,8 +70,13 @@ fn run(args: Args) -> Result<()> {
         fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let client = dir.join(format!("{}Client.csv", task.folder()));
         let server = dir.join(format!("{}Server.csv", task.folder()));
-        write_side(&client, &sim, &sim.pair.operator.data, "PacketRate")?;
-        write_side(&server, &sim, &sim.pair.robot.data, "ForcePacketRate")?;
+        let options = PaperCsvOptions {
+            server_clock_offset_us: args.server_clock_offset_us,
+            jitter_sd_us: args.timestamp_jitter_us,
+            seed,
+        };
+        write_client_server(&sim.pair, &client, &server, &options)
+            .with_context(|| format!("writing {task}"))?;
         let contact = sim.truth.touch.iter().filter(|t| t.any()).count();
         println!(
             "{:34} {} samples, robot in contact {:5.1} %, seed {seed} -> {}",
@@ -74,25 +86,5 @@ fn run(args: Args) -> Result<()> {
             dir.display()
         );
     }
-    Ok(())
-}
-
-// Interim writer (signal-sim): replaced by signal-core's Client/Server CSV
-// writer once it lands. Column 0 is the timestamp in microseconds, then
-// P x,y,z, V x,y,z, F x,y,z, then the packet rate (packets per second).
-fn write_side(path: &Path, sim: &Simulation, rows: &[f64], rate_column: &str) -> Result<()> {
-    let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut w = BufWriter::new(file);
-    writeln!(w, "Timestamp,PX,PY,PZ,VX,VY,VZ,FX,FY,FZ,{rate_column}")?;
-    let period_us = 1e6 / sim.config.rate_hz;
-    for (i, row) in rows.chunks_exact(SIM_CHANNELS).enumerate() {
-        write!(w, "{}", (i as f64 * period_us).round() as u64)?;
-        for v in row {
-            write!(w, ",{v}")?;
-        }
-        writeln!(w, ",{}", sim.config.rate_hz)?;
-    }
-    w.flush()
-        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }

@@ -555,3 +555,41 @@ mod properties {
         }
     }
 }
+
+#[test]
+fn a_simulated_pair_survives_the_client_server_csv_round_trip() {
+    use tactile_signal::{
+        ClientServerOptions, ClockAlignment, PaperCsvOptions, read_client_server,
+        write_client_server,
+    };
+    let sim = simulate(Task::TappingMaxStiffnessYZ, &SimConfig::default(), 3.0, 11).unwrap();
+    let dir = std::env::temp_dir().join(format!("tactile-sim-roundtrip-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (client, server) = (dir.join("Client.csv"), dir.join("Server.csv"));
+    let offset_us = 2_500_000;
+    let written = PaperCsvOptions {
+        server_clock_offset_us: offset_us,
+        ..PaperCsvOptions::default()
+    };
+    write_client_server(&sim.pair, &client, &server, &written).unwrap();
+    let read = read_client_server(
+        &client,
+        &server,
+        &ClientServerOptions {
+            alignment: ClockAlignment::ServerOffsetUs(offset_us as f64),
+            ..ClientServerOptions::default()
+        },
+    )
+    .unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(read.len(), sim.len());
+    for (got, want) in [
+        (&read.operator, &sim.pair.operator),
+        (&read.robot, &sim.pair.robot),
+    ] {
+        assert_eq!(got.schema, want.schema);
+        for (g, w) in got.data.iter().zip(&want.data) {
+            assert!((g - w).abs() <= 1e-12 * (1.0 + w.abs()), "{g} vs {w}");
+        }
+    }
+}
