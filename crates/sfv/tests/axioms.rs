@@ -197,3 +197,20 @@ fn a_random_game_is_not_accidentally_symmetric() {
     let phi = table(g.m, g.scores).shapley();
     assert!((phi.values()[0] - phi.values()[1]).abs() > 1e-3);
 }
+
+/// Shrunk from `a_dummy_player_is_worth_exactly_what_it_adds`: on scores near
+/// 1e9, adding the dummy's worth rounds each score by up to 1e9 * eps, which
+/// the tolerance must (and now does) allow for.
+#[test]
+fn a_dummy_player_on_a_billion_offset_is_exact_up_to_input_rounding() {
+    let (m, k, c) = (8, 0, 0.123_456_789);
+    let v: Vec<f64> = with_null_player(m, &[1e9; 256], k)
+        .iter()
+        .enumerate()
+        .map(|(s, x)| x + if s >> k & 1 == 1 { c } else { 0.0 })
+        .collect();
+    let tol = tolerance(m + 1, range(&v)) + input_rounding(max_abs(&v));
+    let phi = table(m + 1, v).shapley();
+    assert!((phi.values()[k] - c).abs() <= tol);
+    assert!(phi.values()[1..].iter().all(|x| x.abs() <= tol));
+}
