@@ -154,6 +154,11 @@ impl OnlineGp {
         (!self.is_empty()).then_some(SampleId(self.first_id))
     }
 
+    /// Handle of the most recently pushed sample still in the window (if any).
+    pub fn newest(&self) -> Option<SampleId> {
+        (!self.is_empty()).then(|| SampleId(self.first_id + self.len() as u64 - 1))
+    }
+
     /// Handle the next pushed sample will get.
     pub fn next_id(&self) -> SampleId {
         SampleId(self.first_id + self.len() as u64)
@@ -187,12 +192,12 @@ impl OnlineGp {
 
     /// Raw inputs of the window, n × d, oldest first.
     pub fn inputs(&self) -> MatRef<'_, f64> {
-        MatRef::from_row_major_slice(self.x_raw.as_slice(), self.len(), self.core.d)
+        MatRef::from_row_major_slice(self.x_raw.as_slice(), self.x_raw.len(), self.core.d)
     }
 
     /// Raw targets of the window, n × p, oldest first.
     pub fn targets(&self) -> MatRef<'_, f64> {
-        MatRef::from_row_major_slice(self.y_raw.as_slice(), self.len(), self.core.p)
+        MatRef::from_row_major_slice(self.y_raw.as_slice(), self.y_raw.len(), self.core.p)
     }
 
     /// The lower Cholesky factor of the window's `K + (σ_n² + jitter) I`.
@@ -359,7 +364,7 @@ impl OnlineGp {
     pub fn set_hyperparameters(&mut self, hyperparameters: Hyperparameters) -> Result<(), GpError> {
         let hyper = hyperparameters.check(self.core.d)?;
         let scaling = match &self.options.target_scaling {
-            TargetScaling::Standardise if !self.is_empty() => {
+            TargetScaling::Standardise if self.x_raw.len() > 0 => {
                 TargetScaling::Standardise.resolve(self.targets())?
             }
             _ => self.core.scaling.clone(),
@@ -368,7 +373,7 @@ impl OnlineGp {
         let (d, p) = (self.core.d, self.core.p);
         let mut xs = vec![0.0; d];
         let mut ys = vec![0.0; p];
-        for i in 0..self.len() {
+        for i in 0..self.x_raw.len() {
             core.hyper.scale_into(self.x_raw.row(i), &mut xs);
             let y = self.y_raw.row(i);
             let s = &core.scaling;

@@ -60,6 +60,7 @@ fn predicting_one_point_allocates_nothing() {
         .fit(x, y)
         .unwrap();
     let mut online = OnlineGp::from_samples(hyper, x, y, n, FitOptions::standardised()).unwrap();
+    assert_eq!(online.len(), n);
     let mut ws = gp.workspace();
     let mut ws_online = online.workspace();
     let query: Vec<f64> = (0..d).map(|j| j as f64 / d as f64 - 0.5).collect();
