@@ -250,6 +250,10 @@ def _check_graph(meta: dict, model_path: Path) -> None:
     else:
         want_in = {"input": [None, meta["window"], n_in]}
         want_out = {"mean": [None, h, n_out], "log_var": [None, h, n_out]}
+    return want_in, want_out, model
+
+
+def _check_names_and_static_shapes(want_in, want_out, model, model_path: Path) -> None:
     for kind, values, want in (("input", model.graph.input, want_in), ("output", model.graph.output, want_out)):
         got = {v.name: _dims(v) for v in values}
         if set(got) != set(want):
@@ -279,11 +283,24 @@ def load_bundle(path: str | Path, expected_schema: dict | None = None) -> Bundle
     model_path = root / "model.onnx"
     if not model_path.exists():
         raise BundleError(f"{model_path}: missing")
-    _check_graph(meta, model_path)
+    want_in, want_out, model = _check_graph(meta, model_path)
+    _check_names_and_static_shapes(want_in, want_out, model, model_path)
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     opts.inter_op_num_threads = 1
-    session = ort.InferenceSession(str(model_path), opts, providers=["CPUExecutionProvider"])
+    try:
+        session = ort.InferenceSession(str(model_path), opts, providers=["CPUExecutionProvider"])
+        # Exporters leave some output dimensions symbolic: run batch 1 and compare real shapes.
+        feed = {name: np.zeros([1 if d is None else d for d in shape], dtype=np.float32)
+                for name, shape in want_in.items()}
+        outputs = session.run(list(want_out), feed)
+    except Exception as e:  # onnxruntime raises its own hierarchy for bad graphs and inputs
+        raise BundleError(f"{model_path}: onnxruntime cannot run the model with the metadata's "
+                          f"input shapes: {e}") from e
+    for (name, shape), got in zip(want_out.items(), outputs):
+        if list(got.shape) != [1 if d is None else d for d in shape]:
+            raise BundleError(f"{model_path}: output `{name}` has shape {list(got.shape)}, "
+                              f"metadata implies {shape} with batch 1")
     bundle = Bundle(root, meta, session)
     golden_path = root / "golden.json"
     try:

@@ -48,7 +48,10 @@ def jsd_monte_carlo(mu_p, log_var_p, mu_q, log_var_q, samples: int = 16, generat
     """
     import torch
 
-    mu_p, log_var_p, mu_q, log_var_q = torch.broadcast_tensors(mu_p, log_var_p, mu_q, log_var_q)
+    ref = next((t for t in (mu_q, log_var_q, mu_p, log_var_p) if isinstance(t, torch.Tensor)), None)
+    dtype = ref.dtype if ref is not None else torch.float64
+    mu_p, log_var_p, mu_q, log_var_q = torch.broadcast_tensors(
+        *(torch.as_tensor(t, dtype=dtype) for t in (mu_p, log_var_p, mu_q, log_var_q)))
     if eps is None:
         if samples < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")

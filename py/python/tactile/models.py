@@ -12,6 +12,12 @@ Gaussian per output channel and horizon step: ``mean`` and ``log_var`` of shape
   last hidden state. :class:`LstmStep` is the same network advanced one time
   step per call with the state ``(h, c)`` explicit, the form the gateway runs.
 
+The window networks see the window relative to its last sample,
+``x - x_last``, and the last sample itself clipped to +-3 (normalised): the
+prediction is then invariant to slow drift of absolute positions, which the
+test split reaches beyond the training range, while contact-dependent
+levels (force) stay visible. The LSTM sees each step clipped to +-3.
+
 All three add a fixed skip from the last input sample to the mean of the
 output channels that are also inputs, so the head learns the change from the
 last sample (zero output = zero-order hold). The skip is a constant selection
@@ -41,6 +47,13 @@ ARCHITECTURES = ("fc", "resnet", "lstm")
 
 LOG_VAR_MIN = -14.0
 LOG_VAR_MAX = 6.0
+CLIP = 3.0
+
+
+def _window_features(x: torch.Tensor) -> torch.Tensor:
+    """``[batch, W n_in + n_in]``: the window minus its last sample, and the clipped last sample."""
+    last = x[:, -1:, :]
+    return torch.cat([torch.flatten(x - last, 1), torch.clamp(x[:, -1, :], -CLIP, CLIP)], dim=1)
 
 
 def skip_matrix(input_channels: Sequence[str], output_channels: Sequence[str]) -> torch.Tensor:
@@ -58,14 +71,25 @@ def skip_matrix(input_channels: Sequence[str], output_channels: Sequence[str]) -
 
 
 class _GaussianHead(nn.Module):
-    """Splits ``2 * H * n_out`` features into (mean, log_var) and adds the skip."""
+    """Splits ``2 * H * n_out`` features into (mean, log_var), scales them, adds the skip.
 
-    def __init__(self, features: int, horizon: int, skip: torch.Tensor) -> None:
+    ``scale[h, c]`` is the training standard deviation of ``y[h, c]`` minus
+    the skip (the oracle's residual scale): the head works in units of what
+    is left to predict, so a narrow target (a position one step ahead) and a
+    wide one (a force ten steps ahead) are equally well conditioned for the
+    JSD, whose gradient vanishes once Q's mean is many of P's widths away.
+    """
+
+    def __init__(self, features: int, horizon: int, skip: torch.Tensor,
+                 scale: torch.Tensor | None = None) -> None:
         super().__init__()
         self.horizon = horizon
         self.n_out = skip.shape[1]
         self.linear = nn.Linear(features, 2 * horizon * self.n_out)
         self.register_buffer("skip", skip.clone())
+        scale = torch.ones(horizon, self.n_out) if scale is None else scale.clone().float()
+        self.register_buffer("scale", scale)
+        self.register_buffer("log_var_offset", 2.0 * torch.log(scale))
         # Start at the zero-order hold with unit variance: a sane point for SGD.
         nn.init.zeros_(self.linear.bias)
         with torch.no_grad():
@@ -74,8 +98,8 @@ class _GaussianHead(nn.Module):
     def forward(self, z: torch.Tensor, last: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.linear(z).reshape(-1, 2, self.horizon, self.n_out)
         hold = (last @ self.skip).unsqueeze(1)
-        mean = out[:, 0] + hold
-        log_var = torch.clamp(out[:, 1], LOG_VAR_MIN, LOG_VAR_MAX)
+        mean = out[:, 0] * self.scale + hold
+        log_var = torch.clamp(out[:, 1] + self.log_var_offset, LOG_VAR_MIN, LOG_VAR_MAX)
         return mean, log_var
 
 
@@ -90,23 +114,24 @@ class FcNet(nn.Module):
         layers: int = 12,
         width: int = 100,
         dropout: float = 0.1,
+        scale: torch.Tensor | None = None,
     ) -> None:
         super().__init__()
         n_in = skip.shape[0]
         blocks: list[nn.Module] = []
-        features = window * n_in
+        features = window * n_in + n_in
         for _ in range(layers):
             blocks += [nn.Linear(features, width), nn.ReLU(), nn.Dropout(dropout)]
             features = width
         self.body = nn.Sequential(*blocks)
-        self.head = _GaussianHead(width, horizon, skip)
+        self.head = _GaussianHead(width, horizon, skip, scale)
         for m in self.body:
             if isinstance(m, nn.Linear):
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
                 nn.init.zeros_(m.bias)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.head(self.body(torch.flatten(x, 1)), x[:, -1, :])
+        return self.head(self.body(_window_features(x)), x[:, -1, :])
 
 
 class _ResidualBlock(nn.Module):
@@ -138,17 +163,18 @@ class ResNetMlp(nn.Module):
         blocks: int = 15,
         width: int = 64,
         dropout: float = 0.1,
+        scale: torch.Tensor | None = None,
     ) -> None:
         super().__init__()
         n_in = skip.shape[0]
-        self.stem = nn.Linear(window * n_in, width)
+        self.stem = nn.Linear(window * n_in + n_in, width)
         nn.init.kaiming_normal_(self.stem.weight, nonlinearity="relu")
         nn.init.zeros_(self.stem.bias)
         self.blocks = nn.Sequential(*[_ResidualBlock(width, dropout) for _ in range(blocks)])
-        self.head = _GaussianHead(width, horizon, skip)
+        self.head = _GaussianHead(width, horizon, skip, scale)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        z = torch.relu(self.stem(torch.flatten(x, 1)))
+        z = torch.relu(self.stem(_window_features(x)))
         return self.head(self.blocks(z), x[:, -1, :])
 
 
@@ -163,16 +189,17 @@ class LstmNet(nn.Module):
         layers: int = 2,
         hidden: int = 128,
         dropout: float = 0.1,
+        scale: torch.Tensor | None = None,
     ) -> None:
         super().__init__()
         del window  # the recurrence runs over any window length
         self.layers = layers
         self.hidden = hidden
         self.lstm = nn.LSTM(skip.shape[0], hidden, layers, batch_first=True, dropout=dropout)
-        self.head = _GaussianHead(hidden, horizon, skip)
+        self.head = _GaussianHead(hidden, horizon, skip, scale)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        y, _ = self.lstm(x)
+        y, _ = self.lstm(torch.clamp(x, -CLIP, CLIP))
         return self.head(y[:, -1, :], x[:, -1, :])
 
 
@@ -187,7 +214,7 @@ class LstmStep(nn.Module):
     def forward(
         self, x: torch.Tensor, h0: torch.Tensor, c0: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        y, (h1, c1) = self.lstm(x, (h0, c0))
+        y, (h1, c1) = self.lstm(torch.clamp(x, -CLIP, CLIP), (h0, c0))
         mean, log_var = self.head(y[:, -1, :], x[:, -1, :])
         return mean, log_var, h1, c1
 
@@ -199,13 +226,16 @@ def build_model(
     input_channels: Sequence[str],
     output_channels: Sequence[str],
     dropout: float = 0.1,
+    scale=None,
 ) -> nn.Module:
-    """The network for ``architecture`` (one of :data:`ARCHITECTURES`)."""
+    """The network for ``architecture`` (one of :data:`ARCHITECTURES`).
+
+    ``scale`` ``[horizon, n_out]`` is the residual scale of the head (see
+    :class:`_GaussianHead`); ones when omitted.
+    """
     skip = skip_matrix(input_channels, output_channels)
-    if architecture == "fc":
-        return FcNet(window, skip, horizon, dropout=dropout)
-    if architecture == "resnet":
-        return ResNetMlp(window, skip, horizon, dropout=dropout)
-    if architecture == "lstm":
-        return LstmNet(window, skip, horizon, dropout=dropout)
-    raise ValueError(f"unknown architecture {architecture!r}; expected one of {ARCHITECTURES}")
+    scale = None if scale is None else torch.as_tensor(scale, dtype=torch.float32)
+    kinds = {"fc": FcNet, "resnet": ResNetMlp, "lstm": LstmNet}
+    if architecture not in kinds:
+        raise ValueError(f"unknown architecture {architecture!r}; expected one of {ARCHITECTURES}")
+    return kinds[architecture](window, skip, horizon, dropout=dropout, scale=scale)

@@ -43,7 +43,7 @@ def _has(name: str) -> bool:
 def backend_report() -> dict[str, str]:
     """Which implementation serves each part: ``"rust"`` or ``"interim-numpy"``."""
     return {
-        "gp": "rust" if _has("GpRegressor") else "interim-numpy",
+        "gp": "rust" if _has("GaussianProcess") else "interim-numpy",
         "sfv": "rust" if _has("SubsetScores") else "interim-numpy",
     }
 
@@ -79,10 +79,8 @@ class GpPosterior:
             )
         self.hyper = hyper
         self._x = x
-        if _has("GpRegressor"):
-            self._rust = _core.GpRegressor.fit(
-                x, y, hyper.signal_variance, hyper.noise_variance, hyper.length_scales
-            )
+        if _has("GaussianProcess"):
+            self._rust = _core.GaussianProcess.fit(x, y, _rust_hyper(hyper))
         else:
             self._rust = None
             with threadpool_limits(1):
@@ -91,8 +89,9 @@ class GpPosterior:
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(x, dtype=np.float64)
         if self._rust is not None:
-            mean, var = self._rust.predict(x)
-            return np.asarray(mean), np.asarray(var) + self.hyper.noise_variance
+            mean, std = self._rust.predict(x)
+            # One shared kernel: the latent std is the same for every output column.
+            return np.asarray(mean), np.asarray(std)[:, 0] ** 2 + self.hyper.noise_variance
         with threadpool_limits(1):
             return self._interim.predict(x)
 
@@ -110,9 +109,17 @@ def optimise_gp(x: np.ndarray, y: np.ndarray, restarts: int = 2, seed: int = 0) 
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
-    if _has("optimise_hyperparameters"):
-        sv, nv, ls = _core.optimise_hyperparameters(x, y, restarts, seed)
-        return GpHyper(float(sv), float(nv), np.asarray(ls, dtype=np.float64))
+    if _has("GaussianProcess"):
+        d = x.shape[1]
+        start = GpHyper(1.0, 0.1, np.full(d, math.sqrt(d)))
+        gp, _ = _core.GaussianProcess.optimise(
+            x, y, _rust_hyper(start), restarts=restarts, seed=seed, max_iterations=_MAX_ITERATIONS,
+            signal_variance_bounds=_SV_BOUNDS, length_scale_bounds=_LS_BOUNDS,
+            noise_variance_bounds=_NV_BOUNDS,
+        )
+        h = gp.hyperparameters
+        return GpHyper(float(h.signal_variance), float(h.noise_variance),
+                       np.asarray(h.length_scales, dtype=np.float64))
     # Multithreaded BLAS on small matrices on a loaded 2-core box is ~20x slower.
     with threadpool_limits(1):
         return _interim_optimise(x, y, restarts, seed)
@@ -130,6 +137,17 @@ def shapley_values(scores: np.ndarray, players: list[str]) -> np.ndarray:
     if _has("SubsetScores"):
         return np.asarray(_core.SubsetScores(players, scores).shapley().values)
     return _interim_shapley(scores, m)
+
+
+_SV_BOUNDS = (1e-3, 1e2)
+_NV_BOUNDS = (1e-6, 1e1)
+_LS_BOUNDS = (1e-2, 1e3)
+_MAX_ITERATIONS = 50
+
+
+def _rust_hyper(h: GpHyper):
+    return _core.Hyperparameters("squared-exponential", float(h.signal_variance),
+                                 np.asarray(h.length_scales, dtype=np.float64), float(h.noise_variance))
 
 
 # --- interim stand-ins (until tactile._core exports these parts) -------------
@@ -195,8 +213,8 @@ def _interim_optimise(x: np.ndarray, y: np.ndarray, restarts: int, seed: int) ->
         return -lml, -grad
 
     rng = np.random.default_rng(seed)
-    bounds = [(math.log(1e-3), math.log(1e2)), (math.log(1e-6), math.log(1e1))]
-    bounds += [(math.log(1e-2), math.log(1e3))] * d
+    bounds = [tuple(map(math.log, _SV_BOUNDS)), tuple(map(math.log, _NV_BOUNDS))]
+    bounds += [tuple(map(math.log, _LS_BOUNDS))] * d
     best = None
     for r in range(max(restarts, 1)):
         start = np.concatenate(
@@ -205,7 +223,7 @@ def _interim_optimise(x: np.ndarray, y: np.ndarray, restarts: int, seed: int) ->
         if r:
             start = start + rng.normal(0.0, 0.5, size=start.shape)
         res = minimize(negative_lml, start, jac=True, method="L-BFGS-B", bounds=bounds,
-                       options={"maxiter": 50})
+                       options={"maxiter": _MAX_ITERATIONS})
         if best is None or res.fun < best.fun:
             best = res
     theta = best.x

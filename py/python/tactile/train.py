@@ -10,6 +10,16 @@ loss ``mean JSD(P_GP || Q_NN)`` of :func:`tactile.jsd.jsd_monte_carlo`, by SGD
 JSD against the oracle, seeded, with a tqdm bar and a checkpoint of the best
 epoch.
 
+The JSD is bounded by ln 2 and its gradient vanishes once Q's mean sits many
+of P's (narrow) widths away; a network started far from the oracle can then
+shrink its variance and stall at ln 2 on the most predictable outputs (a
+position one step ahead). The first ``warmup_epochs`` therefore minimise the
+closed-form KL(P_GP || Q_NN), which is mass-covering and keeps a gradient on
+the mean at any distance; the JSD takes over from there and alone selects the
+checkpoint. Both losses compare with the oracle only. Dropout defaults to 0:
+on these regression targets every dropout layer adds noise the JSD cannot
+average out (``dropout`` sets it, as the paper's runs did).
+
 Torch is imported inside the functions, so ``import tactile.train`` is cheap.
 """
 
@@ -25,7 +35,8 @@ import numpy as np
 from tactile.data import Normaliser, Recording, data_digest, qualified, split_chronological, windows
 from tactile.oracle import WindowGp
 
-__all__ = ["Prepared", "TrainConfig", "TrainedModel", "prepare", "predict_normalised", "train_gp_nn"]
+__all__ = ["Prepared", "TrainConfig", "TrainedModel", "gaussian_kl", "prepare", "predict_normalised",
+           "train_gp_nn"]
 
 
 @dataclass
@@ -42,7 +53,8 @@ class TrainConfig:
     momentum: float = 0.9
     batch_size: int = 32
     mc_samples: int = 16
-    dropout: float = 0.1
+    warmup_epochs: int = 2
+    dropout: float = 0.0
     seed: int = 0
     max_train_windows: int = 12000
     oracle_n_opt: int = 150
@@ -117,6 +129,15 @@ class TrainedModel:
     history: list[dict] = field(default_factory=list)
     train_seconds: float = 0.0
     oracle_seconds: float = 0.0
+    lefo_inputs: list | None = None
+
+
+def gaussian_kl(mu_p, log_var_p, mu_q, log_var_q):
+    """Closed-form KL(P || Q) of univariate Gaussians, elementwise (nats)."""
+    import torch
+
+    return 0.5 * (log_var_q - log_var_p + (torch.exp(log_var_p) + (mu_p - mu_q) ** 2)
+                  / torch.exp(log_var_q) - 1.0)
 
 
 def _torch_setup(threads: int, seed: int):
@@ -135,7 +156,7 @@ def predict_normalised(model, x: np.ndarray, batch: int = 2048) -> tuple[np.ndar
     means, vars_ = [], []
     with torch.no_grad():
         for i in range(0, len(x), batch):
-            m, lv = model(torch.as_tensor(x[i : i + batch], dtype=torch.float32))
+            m, lv = model(torch.tensor(np.asarray(x[i : i + batch]), dtype=torch.float32))
             means.append(m.double().numpy())
             vars_.append(torch.exp(lv).double().numpy())
     return np.concatenate(means), np.concatenate(vars_)
@@ -159,7 +180,7 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> Train
     oracle_seconds = time.perf_counter() - started
 
     model = build_model(config.architecture, config.window, config.horizon, data.input_names,
-                        data.output_names, dropout=config.dropout)
+                        data.output_names, dropout=config.dropout, scale=gp.scale)
     opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum)
     f32 = torch.float32
     tx = torch.as_tensor(data.train_x, dtype=f32)
@@ -189,8 +210,11 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> Train
         for i in range(0, len(order), config.batch_size):
             b = order[i : i + config.batch_size]
             m, lv = model(tx[b])
-            loss = jsd_monte_carlo(tmu[b], tlv[b], m, lv, samples=config.mc_samples,
-                                   generator=gen).mean()
+            if epoch <= config.warmup_epochs:
+                loss = gaussian_kl(tmu[b], tlv[b], m, lv).mean()
+            else:
+                loss = jsd_monte_carlo(tmu[b], tlv[b], m, lv, samples=config.mc_samples,
+                                       generator=gen).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -198,6 +222,10 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> Train
             count += len(b)
         val = validation_loss()
         history.append({"epoch": epoch, "train_jsd": total / count, "val_jsd": val})
+        if epoch <= config.warmup_epochs:
+            # Warm-up epochs minimise another loss; early stopping starts after them.
+            best = (val, epoch, {k: v.clone() for k, v in model.state_dict().items()})
+            continue
         bar.set_postfix(train=f"{total / count:.4f}", val=f"{val:.4f}")
         if val < best[0] - 1e-5:
             best = (val, epoch, {k: v.clone() for k, v in model.state_dict().items()})

@@ -1,0 +1,316 @@
+"""The ``tactile`` command line: simulate, import, sfv, train, export, evaluate, report.
+
+Every subcommand has ``--help``. Bad input exits with status 2 and a message
+that names the offending file or option.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main"]
+
+
+class CliError(Exception):
+    """A user error: printed as ``tactile: error: ...`` with exit status 2."""
+
+
+def _recording(args):
+    from tactile.data import TASKS, load_recording, simulate
+
+    if getattr(args, "trace", None):
+        try:
+            return load_recording(args.trace)
+        except ValueError as e:
+            raise CliError(f"--trace: {e}") from e
+    task = getattr(args, "task", None)
+    if task:
+        if task not in TASKS:
+            raise CliError(f"--task {task!r}: expected one of {', '.join(TASKS)}")
+        return simulate(task, args.seconds, args.sim_seed)
+    raise CliError("give --trace FILE or --task NAME")
+
+
+def _channels(arg: str | None, names, option: str) -> list[int]:
+    if arg is None:
+        return list(range(len(names)))
+    picked = []
+    for c in arg.split(","):
+        c = c.strip().split(".")[-1]
+        if c not in names:
+            raise CliError(f"{option}: unknown channel {c!r}; channels are {', '.join(names)}")
+        picked.append(list(names).index(c))
+    if not picked:
+        raise CliError(f"{option}: no channels given")
+    return sorted(set(picked))
+
+
+def _add_source(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("data (one of)")
+    g.add_argument("--trace", help="a trace file: IoTactileSim sDB.txt or a tactile .npz")
+    g.add_argument("--task", help="simulate this task instead (see `tactile simulate --help`)")
+    g.add_argument("--seconds", type=float, default=20.0, help="simulated length in s (default 20)")
+    g.add_argument("--sim-seed", type=int, default=0, help="simulator seed (default 0)")
+
+
+def cmd_simulate(args) -> int:
+    from tactile.data import TASKS, save_recording, simulate
+
+    tasks = TASKS if args.task == "all" else [args.task]
+    for t in tasks:
+        if t not in TASKS:
+            raise CliError(f"--task {t!r}: expected one of all, {', '.join(TASKS)}")
+    out = Path(args.out)
+    for t in tasks:
+        rec = simulate(t, args.seconds, args.seed)
+        path = out / f"{t}.npz" if len(tasks) > 1 or out.suffix != ".npz" else out
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_recording(rec, path)
+        print(f"{path}: {len(rec)} samples, sides {', '.join(rec.sides)}")
+    return 0
+
+
+def cmd_import(args) -> int:
+    from tactile.data import load_recording, save_recording
+
+    try:
+        rec = load_recording(args.input)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    save_recording(rec, args.out)
+    print(f"{args.out}: {len(rec)} samples, sides {', '.join(rec.sides)}")
+    return 0
+
+
+def cmd_sfv(args) -> int:
+    from tactile.sfv import score_subsets_gp, score_subsets_nn, sfv_result
+
+    rec = _recording(args)
+    if args.side not in rec.sides:
+        raise CliError(f"--side {args.side}: the recording has only {', '.join(rec.sides)}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for scorer in (["gp", "nn"] if args.scorer == "both" else [args.scorer]):
+        t0 = time.perf_counter()
+        if scorer == "gp":
+            table = score_subsets_gp(rec, args.side, seed=args.seed, progress=True)
+        else:
+            table = score_subsets_nn(rec, args.side, seed=args.seed, epochs=args.epochs, progress=True)
+        res = sfv_result(table, threshold=args.threshold, min_keep=args.min_keep)
+        res["seconds"] = time.perf_counter() - t0
+        results[scorer] = res
+        print(f"{scorer} scorer ({res['seconds']:.1f} s): selected {', '.join(res['selected'])}")
+        for name, phi in zip(res["players"], res["shapley"]):
+            print(f"  {name:5s} {phi:+.4f}")
+    doc = {"trace": rec.name, "side": args.side, "threshold": args.threshold, "scorers": results}
+    (out / f"sfv-{args.side}.json").write_text(json.dumps(doc, indent=2) + "\n")
+    print(f"wrote {out / f'sfv-{args.side}.json'}")
+    return 0
+
+
+def _selected_from(path: str, side: str, names) -> list[int]:
+    try:
+        doc = json.loads(Path(path).read_text())
+        sel = doc["scorers"].get("gp", next(iter(doc["scorers"].values())))["selected"]
+    except (OSError, json.JSONDecodeError, KeyError, StopIteration) as e:
+        raise CliError(f"--sfv {path}: not an sfv result written by `tactile sfv` ({e})") from e
+    if doc.get("side") != side:
+        raise CliError(f"--sfv {path}: selection is for side {doc.get('side')!r}, not {side!r}")
+    return _channels(",".join(sel), names, "--sfv")
+
+
+def cmd_train(args) -> int:
+    import torch
+
+    from tactile.data import CHANNELS
+    from tactile.train import TrainConfig, train_gp_nn
+
+    rec = _recording(args)
+    if args.side not in rec.sides:
+        raise CliError(f"--side {args.side}: the recording has only {', '.join(rec.sides)}")
+    if args.sfv and args.channels:
+        raise CliError("--sfv and --channels are exclusive")
+    inputs = (_selected_from(args.sfv, args.side, CHANNELS) if args.sfv
+              else _channels(args.channels, CHANNELS, "--channels"))
+    method = args.method
+    if method == "gp-sfv" and not (args.sfv or args.channels):
+        raise CliError("--method gp-sfv needs --sfv FILE or --channels")
+    cfg = TrainConfig(architecture=args.arch, method=method, epochs=args.epochs, seed=args.seed,
+                      max_train_windows=args.max_windows, threads=args.threads,
+                      checkpoint_dir=Path(args.out) / "checkpoints",
+                      command="tactile " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
+    if method in ("lefo", "lefo-sfv"):
+        from tactile.lefo import train_lefo
+
+        trained = train_lefo(rec, args.side, cfg, own_inputs=inputs if method == "lefo-sfv" else None)
+    else:
+        trained = train_gp_nn(rec, args.side, inputs, cfg)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.save({"trained": trained, "recording": rec.name}, out / "trained.pt")
+    print(f"{out / 'trained.pt'}: {args.arch} {method} on {', '.join(trained.input_names)}; "
+          f"oracle {trained.oracle_seconds:.1f} s, training {trained.train_seconds:.1f} s, "
+          f"best val JSD {min(h['val_jsd'] for h in trained.history):.4f}")
+    if args.export:
+        _export(trained, rec, args.export)
+    return 0
+
+
+def _golden_windows(trained, rec, count: int = 4) -> np.ndarray:
+    from tactile.data import split_chronological
+
+    names = [q.split(".", 1) for q in trained.input_names]
+    cols = []
+    for side, c in names:
+        cols.append(rec.sides[side].values[:, list(rec.sides[side].channels).index(c)])
+    values = np.stack(cols, axis=1)
+    val = split_chronological(values).validation
+    w = trained.config.window
+    starts = np.linspace(0, len(val) - w - 1, count).astype(int)
+    return np.stack([val[s : s + w] for s in starts])
+
+
+def _export(trained, rec, out_dir) -> None:
+    from tactile.bundle import export_bundle
+    from tactile.data import paper_schema
+
+    path = export_bundle(trained, out_dir, _golden_windows(trained, rec), paper_schema(trained.side))
+    size = sum(f.stat().st_size for f in Path(path).iterdir())
+    print(f"{path}: bundle written and validated ({size / 1e6:.2f} MB)")
+
+
+def cmd_export(args) -> int:
+    import torch
+
+    path = Path(args.model) / "trained.pt"
+    if not path.exists():
+        raise CliError(f"--model {args.model}: no trained.pt there (run `tactile train --out DIR`)")
+    try:
+        saved = torch.load(path, weights_only=False)
+    except Exception as e:  # torch raises many types for a corrupt file
+        raise CliError(f"--model {path}: cannot load: {e}") from e
+    trained = saved["trained"]
+    if args.trace or args.task:
+        rec = _recording(args)
+    else:
+        raise CliError("give the training data again (--trace or --task) for the golden windows")
+    _export(trained, rec, args.out)
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from tactile.evaluate import EvalOptions, evaluate_recording, write_rows
+
+    rec = _recording(args)
+    opts = EvalOptions(architectures=args.arch.split(","), seeds=args.seeds, epochs=args.epochs,
+                       methods=args.methods.split(",") if args.methods else None)
+    rows, info = evaluate_recording(rec, opts, progress=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_rows(rows, out / f"{rec.name}.csv")
+    (out / f"{rec.name}.json").write_text(json.dumps(info, indent=2, default=float) + "\n")
+    print(f"wrote {out / (rec.name + '.csv')} ({len(rows)} rows)")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from tactile.report import run_report
+
+    run_report(Path(args.out), quick=args.quick, traces=args.traces.split(",") if args.traces else None,
+               seeds=args.seeds, epochs=args.epochs, from_csv=args.from_dir)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from tactile.data import SIDES
+
+    p = argparse.ArgumentParser(prog="tactile", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("simulate", help="simulate a task (both sides) into an .npz")
+    s.add_argument("--task", required=True, help="task name or 'all'")
+    s.add_argument("--seconds", type=float, default=60.0)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True, help="output .npz (or a directory for --task all)")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("import", help="convert a trace file (IoTactileSim sDB.txt) into an .npz")
+    s.add_argument("input")
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=cmd_import)
+
+    s = sub.add_parser("sfv", help="Shapley feature values over all 2^M channel subsets")
+    _add_source(s)
+    s.add_argument("--side", choices=SIDES, default="operator")
+    s.add_argument("--scorer", choices=("gp", "nn", "both"), default="gp")
+    s.add_argument("--threshold", type=float, default=0.1, help="keep channels with phi >= this")
+    s.add_argument("--min-keep", type=int, default=6, help="keep at least this many (top-k; the paper keeps 6 of 9)")
+    s.add_argument("--epochs", type=int, default=30, help="NN scorer epochs")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True, help="output directory")
+    s.set_defaults(func=cmd_sfv)
+
+    s = sub.add_parser("train", help="train a network (GP oracle + JSD, or LeFo)")
+    _add_source(s)
+    s.add_argument("--side", choices=SIDES, default="operator")
+    s.add_argument("--arch", choices=("fc", "resnet", "lstm"), default="fc")
+    s.add_argument("--method", choices=("gp-sfv", "gp-nn", "lefo", "lefo-sfv"), default="gp-nn")
+    s.add_argument("--sfv", help="sfv-<side>.json from `tactile sfv`: train on its selection")
+    s.add_argument("--channels", help="comma-separated input channels (default: all)")
+    s.add_argument("--epochs", type=int, default=40)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--max-windows", type=int, default=12000, help="subsample training windows")
+    s.add_argument("--threads", type=int, default=1)
+    s.add_argument("--out", required=True, help="output directory (trained.pt, checkpoints/)")
+    s.add_argument("--export", help="also write a bundle to this directory")
+    s.set_defaults(func=cmd_train)
+
+    s = sub.add_parser("export", help="write a model bundle (docs/bundle.md) from `tactile train` output")
+    _add_source(s)
+    s.add_argument("--model", required=True, help="the --out directory of `tactile train`")
+    s.add_argument("--out", required=True, help="bundle directory")
+    s.set_defaults(func=cmd_export)
+
+    s = sub.add_parser("evaluate", help="the paper's protocol on one recording, rows to CSV")
+    _add_source(s)
+    s.add_argument("--arch", default="fc,lstm,resnet")
+    s.add_argument("--methods", help="comma-separated subset of methods (default all)")
+    s.add_argument("--seeds", type=int, default=10)
+    s.add_argument("--epochs", type=int, default=40)
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=cmd_evaluate)
+
+    s = sub.add_parser("report", help="tables (Markdown, CSV) and figures for the real trace and seven tasks")
+    s.add_argument("--out", required=True)
+    s.add_argument("--quick", action="store_true", help="CI size: short traces, 1 seed, few epochs")
+    s.add_argument("--traces", help="comma-separated: real and/or task names (default all)")
+    s.add_argument("--seeds", type=int, default=None)
+    s.add_argument("--epochs", type=int, default=None)
+    s.add_argument("--from-dir", help="re-render from the CSVs of an earlier report directory")
+    s.set_defaults(func=cmd_report)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except CliError as e:
+        print(f"tactile {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as e:
+        print(f"tactile {args.command}: error: {e.filename}: {e.strerror}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,208 @@
+"""The LeFo baseline (Leader-Follower, Vahedifar & Zhang, IEEE MLSP 2025), per ``paper.md``.
+
+One predictor per side. Its input is the window of *all* channels of *both*
+sides (only the own side when a recording has one side, as the real trace);
+its output is a Gaussian for every channel of its side over horizons 1..H.
+It is trained on the real samples (not on a GP) with
+
+    loss = KL(N(y, s0^2) || N(mu_Q, sigma_Q^2)) - lambda I_KSG(y; mu_Q),
+
+the Gaussian KL to the real sample (the robot's utility; ``s0^2`` = 1e-4 in
+normalised units stands for the sensor resolution) minus the k-nearest-
+neighbour mutual information between real and predicted samples (the
+human's utility; Kraskov-Stoegbauer-Grassberger estimator 1, k = 11,
+lambda = 0.1). The KSG counts are step functions of the predictions, so the
+trained term replaces each neighbour count ``n_i = #{j: |d_ij| < eps_i}`` by
+``sum_j sigmoid((eps_i - |d_ij|) / (0.1 eps_i))``; :func:`ksg_mi` is the exact
+estimator used for reporting. The original's alternating min-max between the
+two utilities is folded into this one weighted objective.
+
+LeFo+SFV is the same with the input restricted to the SFV-selected channels.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from tactile.oracle import WindowGp
+from tactile.data import Normaliser, Recording, data_digest, qualified, split_chronological, windows
+
+__all__ = ["KSG_K", "ksg_mi", "lefo_windows", "soft_ksg_mi", "train_lefo"]
+
+KSG_K = 11
+SENSOR_VAR = 1e-4
+MI_WEIGHT = 0.1
+
+
+def ksg_mi(x: np.ndarray, y: np.ndarray, k: int = KSG_K) -> float:
+    """KSG estimator 1 of I(X; Y) in nats for paired scalar samples ``x``, ``y`` ``[n]``."""
+    from scipy.special import digamma
+
+    x = np.asarray(x, dtype=np.float64)[:, None]
+    y = np.asarray(y, dtype=np.float64)[:, None]
+    n = len(x)
+    if n <= k:
+        raise ValueError(f"KSG with k = {k} needs more than {k} samples, got {n}")
+    dx = np.abs(x - x.T)
+    dy = np.abs(y - y.T)
+    dz = np.maximum(dx, dy)
+    np.fill_diagonal(dz, np.inf)
+    eps = np.partition(dz, k - 1, axis=1)[:, k - 1]
+    np.fill_diagonal(dx, np.inf)
+    np.fill_diagonal(dy, np.inf)
+    nx = (dx < eps[:, None]).sum(1)
+    ny = (dy < eps[:, None]).sum(1)
+    return float(digamma(k) + digamma(n) - np.mean(digamma(nx + 1) + digamma(ny + 1)))
+
+
+def soft_ksg_mi(x, y, k: int = KSG_K):
+    """Differentiable KSG-1 estimate per column of ``x``, ``y`` ``[n, d]`` (torch), in nats."""
+    import torch
+
+    n = x.shape[0]
+    dx = (x[:, None, :] - x[None, :, :]).abs()  # [n, n, d]
+    dy = (y[:, None, :] - y[None, :, :]).abs()
+    dz = torch.maximum(dx, dy)
+    eye = torch.eye(n, dtype=torch.bool)[:, :, None]
+    dz = dz.masked_fill(eye, float("inf"))
+    eps = torch.topk(dz, k, dim=1, largest=False).values[:, -1:, :]  # [n, 1, d]
+    tau = 0.1 * eps + 1e-9
+    off = (~eye).to(x.dtype)
+    nx = (torch.sigmoid((eps - dx) / tau) * off).sum(1)
+    ny = (torch.sigmoid((eps - dy) / tau) * off).sum(1)
+    const = float(torch.special.digamma(torch.tensor(float(k))) + torch.special.digamma(torch.tensor(float(n))))
+    return const - (torch.special.digamma(nx + 1) + torch.special.digamma(ny + 1)).mean(0)
+
+
+def _inputs(rec: Recording, side: str, inputs_by_side: dict | None):
+    """``[(side, channel index)]`` of the LeFo input: own side first, then the other."""
+    order = [side] + [s for s in rec.sides if s != side]
+    picked = []
+    for s in order:
+        chans = rec.sides[s].channels
+        idx = range(len(chans)) if not inputs_by_side or s not in inputs_by_side else inputs_by_side[s]
+        picked += [(s, int(i)) for i in sorted(idx)]
+    return picked
+
+
+def _stack(rec: Recording, picked, rows) -> tuple[np.ndarray, Normaliser]:
+    """Normalised input channels (training-split statistics per source channel)."""
+    cols, means, stds = [], [], []
+    for s, i in picked:
+        v = rec.sides[s].values[:, i]
+        norm = Normaliser.fit(split_chronological(rec.sides[s].values).train)
+        cols.append(v[rows] if rows is not None else v)
+        means.append(norm.mean[i])
+        stds.append(norm.std[i])
+    mean, std = np.array(means), np.array(stds)
+    return (np.stack(cols, axis=1) - mean) / std, Normaliser(mean, std)
+
+
+def lefo_windows(rec: Recording, trained, origins: np.ndarray, window: int) -> np.ndarray:
+    """Evaluation windows ``[k, W, n_in]`` on the validation+test stream (see tactile.evaluate)."""
+    picked = trained.lefo_inputs
+    n = len(rec)
+    sp_len = len(split_chronological(np.zeros(n)).train)
+    x, _ = _stack(rec, picked, np.arange(sp_len, n))
+    return np.stack([x[t - window : t] for t in origins])
+
+
+def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=None):
+    """Train the LeFo predictor of ``side``; ``own_inputs`` restricts the own side (LeFo+SFV)."""
+    from tqdm.auto import tqdm
+
+    from tactile.models import build_model
+    from tactile.train import TrainedModel, _torch_setup
+
+    torch = _torch_setup(config.threads, config.seed)
+    if side not in rec.sides:
+        raise ValueError(f"recording {rec.name!r} has no {side} side")
+    started = time.perf_counter()
+    sel = {}
+    if own_inputs is not None:
+        sel[side] = list(own_inputs)
+    if other_inputs is not None:
+        for s in rec.sides:
+            if s != side:
+                sel[s] = list(other_inputs)
+    picked = _inputs(rec, side, sel)
+    n = len(rec)
+    sp = split_chronological(np.arange(n))
+    x_all, in_norm = _stack(rec, picked, None)
+    target = rec.sides[side].values[:n]
+    out_norm = Normaliser.fit(split_chronological(target).train)
+    y_all = out_norm.apply(target)
+    w, hz = config.window, config.horizon
+    a, b = len(sp.train), len(sp.train) + len(sp.validation)
+    tx, _ = windows(x_all[:a], w, hz)
+    _, ty = windows(y_all[:a], w, hz)
+    if config.max_train_windows and len(tx) > config.max_train_windows:
+        stride = math.ceil(len(tx) / config.max_train_windows)
+        tx, ty = tx[::stride], ty[::stride]
+    vx, _ = windows(x_all[a:b], w, hz, stride=hz)
+    _, vy = windows(y_all[a:b], w, hz, stride=hz)
+    in_names = [f"{s}.{rec.sides[s].channels[i]}" for s, i in picked]
+    out_names = qualified(side, rec.sides[side].channels)
+    own = [i for s, i in picked if s == side]
+    hold_gp = WindowGp(own, len(out_names), hz)
+    hold_gp.fit_scale(np.asarray(tx)[:, :, : len(own)], np.asarray(ty))
+    model = build_model(config.architecture, w, hz, in_names, out_names, dropout=config.dropout,
+                        scale=hold_gp.scale)
+    opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum)
+    f32 = torch.float32
+    tx, ty = torch.tensor(np.asarray(tx), dtype=f32), torch.tensor(np.asarray(ty), dtype=f32)
+    vx, vy = torch.tensor(np.asarray(vx), dtype=f32), torch.tensor(np.asarray(vy), dtype=f32)
+    log_s0 = math.log(SENSOR_VAR)
+
+    def kl(y, m, lv):
+        return 0.5 * (lv - log_s0 + (SENSOR_VAR + (y - m) ** 2) / torch.exp(lv) - 1.0)
+
+    def val_loss() -> float:
+        model.eval()
+        with torch.no_grad():
+            m, lv = model(vx)
+            return float(kl(vy, m, lv).mean())
+
+    gen = torch.Generator().manual_seed(config.seed)
+    batch = max(config.batch_size, 2 * KSG_K + 2)
+    best = (val_loss(), {k: v.clone() for k, v in model.state_dict().items()})
+    history = [{"epoch": 0, "train_loss": float("nan"), "val_jsd": best[0]}]
+    stale = 0
+    for epoch in tqdm(range(1, config.epochs + 1), desc=f"lefo {side} {config.architecture}",
+                      disable=not config.progress, leave=False):
+        model.train()
+        order = torch.randperm(len(tx), generator=gen)
+        total = 0.0
+        for i in range(0, len(order) - batch + 1, batch):
+            idx = order[i : i + batch]
+            m, lv = model(tx[idx])
+            yb = ty[idx]
+            mi = soft_ksg_mi(yb.reshape(len(idx), -1), m.reshape(len(idx), -1)).mean()
+            loss = kl(yb, m, lv).mean() - MI_WEIGHT * mi
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            opt.step()
+            total += float(loss.detach())
+        val = val_loss()
+        # The validation column holds the KL (LeFo has no oracle); the key is shared for reports.
+        history.append({"epoch": epoch, "train_loss": total, "val_jsd": val})
+        if val < best[0] - 1e-6:
+            best, stale = (val, {k: v.clone() for k, v in model.state_dict().items()}), 0
+        else:
+            stale += 1
+            if stale >= config.patience:
+                break
+    model.load_state_dict(best[1])
+    model.eval()
+    trained = TrainedModel(
+        model=model, config=config, side=side, channels=rec.sides[side].channels,
+        input_names=in_names, output_names=out_names, input_mean=in_norm.mean,
+        input_std=in_norm.std, output_mean=out_norm.mean, output_std=out_norm.std,
+        digest=data_digest(np.concatenate([rec.sides[s].values[:a] for s in rec.sides], axis=1)),
+        history=history, train_seconds=time.perf_counter() - started, lefo_inputs=picked,
+    )
+    return trained

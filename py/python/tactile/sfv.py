@@ -1,0 +1,203 @@
+"""Shapley feature values (SFV): score every channel subset once, then value and select.
+
+Players are the M channels of one side. ``v(S)`` is the validation
+``acc_range`` (``tactile.evaluate``), averaged over all C output channels and
+horizons 1..H, of a predictor that sees the window of the channels in S and
+predicts all C channels; ``v(empty)`` predicts the training mean. Each of the
+``2^M`` subsets is scored exactly once (512 for M = 9, not the paper code's
+M 2^(M-1) 2 = 4,608 trainings); the Shapley values, their efficiency residual
+and the selection come from crates/sfv via :mod:`tactile.native`.
+
+Two scorers:
+
+- :func:`score_subsets_gp` — a GP per subset. One SE-ARD GP (one set of
+  hyperparameters for all outputs) is fitted by the log marginal likelihood on
+  all channels; the GP for S uses the same hyperparameters with the length
+  scales of S's inputs only (the ARD kernel restricted to those dimensions)
+  and conditions on ``n_cond`` training windows. Seconds for M = 9.
+- :func:`score_subsets_nn` — a small MLP per subset (2 hidden layers), all
+  ``2^M - 1`` of them trained at once as one batched network (weights
+  ``[B, in, out]``, inputs masked to S), against the GP oracle with the JSD
+  loss; each subset's model is taken at its best validation JSD epoch.
+  Minutes for M = 9 on two cores.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from tactile.data import Recording
+from tactile.native import backend_report, shapley_values
+
+__all__ = ["SubsetTable", "agreement", "score_subsets_gp", "score_subsets_nn", "sfv_result"]
+
+
+@dataclass
+class SubsetTable:
+    """``scores[mask]`` = v(S) for the subset whose bit i marks ``players[i]``."""
+
+    players: list[str]
+    scores: np.ndarray
+    scorer: str
+    seconds: float
+
+
+def _acc_range(mean_n: np.ndarray, y_n: np.ndarray, std: np.ndarray, rng99: np.ndarray) -> np.ndarray:
+    """acc_range per leading batch entry, averaged over (windows, H, C); normalised inputs."""
+    err = np.abs(mean_n - y_n) * std
+    return (err <= 0.1 * rng99).mean(axis=(-3, -2, -1))
+
+
+def _setup(rec: Recording, side: str, window: int, horizon: int, max_windows: int):
+    from tactile.train import prepare
+
+    data = prepare(rec, side, range(len(rec.sides[side].channels)), window, horizon, max_windows)
+    train = data.split_raw.train
+    p99, p1 = np.percentile(train, 99, axis=0), np.percentile(train, 1, axis=0)
+    rng99 = np.where(p99 - p1 > 0, p99 - p1, 1e-12)
+    return data, rng99
+
+
+def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int = 10,
+                     n_opt: int = 150, n_cond: int = 300, n_scale: int = 2000, seed: int = 0,
+                     progress: bool = False) -> SubsetTable:
+    """v(S) for all subsets with the restricted-ARD GP scorer."""
+    from tqdm.auto import tqdm
+
+    from tactile.oracle import WindowGp
+
+    t0 = time.perf_counter()
+    data, rng99 = _setup(rec, side, window, horizon, 12000)
+    c = len(data.channels)
+    full = WindowGp(range(c), c, horizon, groups=[range(c)])
+    full.optimise(data.train_x, data.train_y, n_opt=n_opt, seed=seed)
+    hyper = full.hyper[0]
+    cond = np.unique(np.linspace(0, len(data.train_x) - 1, num=min(n_cond, len(data.train_x)))
+                     .round().astype(int))
+    # The residual scales need only a sample of the windows, not all of them.
+    scale_idx = np.unique(np.linspace(0, len(data.train_x) - 1, num=min(n_scale, len(data.train_x)))
+                          .round().astype(int))
+    sx, sy = data.train_x[scale_idx], data.train_y[scale_idx]
+    std = data.normaliser.std
+    scores = np.empty(1 << c)
+    scores[0] = _acc_range(np.zeros_like(data.val_y), data.val_y, std, rng99)
+    for mask in tqdm(range(1, 1 << c), desc=f"sfv gp {side}", disable=not progress, leave=False):
+        sel = [i for i in range(c) if mask >> i & 1]
+        dims = np.arange(window * c).reshape(window, c)[:, sel].ravel()
+        gp = WindowGp(sel, c, horizon, groups=[range(c)])
+        gp.fit_scale(sx[:, :, sel], sy)
+        gp.hyper = [hyper.restrict(dims)]
+        gp.condition(data.train_x[cond][:, :, sel], data.train_y[cond])
+        out = gp.predict(data.val_x[:, :, sel])
+        scores[mask] = _acc_range(out.mean, data.val_y, std, rng99)
+    return SubsetTable(list(data.channels), scores, "gp", time.perf_counter() - t0)
+
+
+def score_subsets_nn(rec: Recording, side: str, window: int = 10, horizon: int = 10,
+                     epochs: int = 30, hidden: int = 32, batch: int = 128, lr: float = 3e-3,
+                     max_windows: int = 4000, seed: int = 0, threads: int = 2,
+                     progress: bool = False) -> SubsetTable:
+    """v(S) for all subsets from 2^M - 1 MLPs trained in one batched pass (JSD vs the GP oracle)."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from tactile.jsd import jsd_monte_carlo
+    from tactile.oracle import WindowGp
+
+    t0 = time.perf_counter()
+    torch.set_num_threads(threads)
+    torch.manual_seed(seed)
+    data, rng99 = _setup(rec, side, window, horizon, max_windows)
+    c = len(data.channels)
+    oracle = WindowGp(range(c), c, horizon).fit(data.train_x, data.train_y, seed=seed)
+    lab_t, lab_v = oracle.predict(data.train_x), oracle.predict(data.val_x)
+    masks = torch.tensor([[m >> i & 1 for i in range(c)] for m in range(1, 1 << c)],
+                         dtype=torch.float32)  # [B, C]
+    b_count, d_in, d_out = len(masks), window * c, 2 * horizon * c
+    gen = torch.Generator().manual_seed(seed)
+
+    def init(fan_in, fan_out, gain):
+        return (torch.randn(b_count, fan_in, fan_out, generator=gen) * gain / fan_in**0.5).requires_grad_()
+
+    w1, w2 = init(d_in, hidden, 2**0.5), init(hidden, hidden, 2**0.5)
+    w3 = init(hidden, d_out, 0.1)
+    b1 = torch.zeros(b_count, 1, hidden, requires_grad=True)
+    b2 = torch.zeros(b_count, 1, hidden, requires_grad=True)
+    b3 = torch.zeros(b_count, 1, d_out, requires_grad=True)
+    params = [w1, w2, w3, b1, b2, b3]
+    opt = torch.optim.Adam(params, lr=lr)
+
+    def forward(x):  # x [n, W, C] -> mean, log_var [B, n, H, C]
+        xm = x[None] * masks[:, None, None, :]
+        z = torch.relu(torch.baddbmm(b1, xm.reshape(b_count, len(x), d_in), w1))
+        z = torch.relu(torch.baddbmm(b2, z, w2))
+        out = torch.baddbmm(b3, z, w3).reshape(b_count, len(x), 2, horizon, c)
+        hold = (xm[:, :, -1, :] * masks[:, None, :])[:, :, None, :]
+        return out[:, :, 0] + hold, torch.clamp(out[:, :, 1], -14.0, 6.0)
+
+    f32 = torch.float32
+    tx = torch.as_tensor(data.train_x, dtype=f32)
+    tmu, tlv = torch.as_tensor(lab_t.mean, dtype=f32), torch.log(torch.as_tensor(lab_t.var, dtype=f32))
+    vx = torch.as_tensor(data.val_x, dtype=f32)
+    vmu, vlv = torch.as_tensor(lab_v.mean, dtype=f32), torch.log(torch.as_tensor(lab_v.var, dtype=f32))
+    val_eps = torch.randn((8, b_count, *vmu.shape), generator=torch.Generator().manual_seed(seed + 1))
+    std = data.normaliser.std
+    best_jsd = np.full(b_count, np.inf)
+    best_acc = np.zeros(b_count)
+    for _ in tqdm(range(epochs), desc=f"sfv nn {side}", disable=not progress, leave=False):
+        order = torch.randperm(len(tx), generator=gen)
+        for i in range(0, len(order), batch):
+            idx = order[i : i + batch]
+            m, lv = forward(tx[idx])
+            loss = jsd_monte_carlo(tmu[idx][None], tlv[idx][None], m, lv, samples=4,
+                                   generator=gen).mean(dim=(1, 2, 3)).sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        with torch.no_grad():
+            m, lv = forward(vx)
+            jsd = jsd_monte_carlo(vmu[None], vlv[None], m, lv, eps=val_eps).mean(dim=(1, 2, 3)).numpy()
+            acc = _acc_range(m.double().numpy(), data.val_y[None], std, rng99)
+        better = jsd < best_jsd
+        best_jsd[better] = jsd[better]
+        best_acc[better] = acc[better]
+    scores = np.empty(1 << c)
+    scores[0] = _acc_range(np.zeros_like(data.val_y), data.val_y, std, rng99)
+    scores[1:] = best_acc
+    return SubsetTable(list(data.channels), scores, "nn", time.perf_counter() - t0)
+
+
+def sfv_result(table: SubsetTable, threshold: float = 0.1, min_keep: int = 6) -> dict:
+    """Shapley values and the selection: phi >= ``threshold``, at least the top ``min_keep``."""
+    phi = shapley_values(table.scores, table.players)
+    order = np.argsort(-phi, kind="stable")
+    keep = {int(i) for i in np.flatnonzero(phi >= threshold)}
+    keep |= {int(i) for i in order[:min_keep]}
+    full = (1 << len(table.players)) - 1
+    return {
+        "scorer": table.scorer,
+        "players": table.players,
+        "shapley": [float(v) for v in phi],
+        "v_full": float(table.scores[full]),
+        "v_empty": float(table.scores[0]),
+        "efficiency_residual": float(phi.sum() - (table.scores[full] - table.scores[0])),
+        "selected": [table.players[i] for i in sorted(keep)],
+        "rule": f"phi >= {threshold}, at least the top {min_keep}",
+        "scores": [float(v) for v in table.scores],
+        "score_seconds": table.seconds,
+        "backend": backend_report()["sfv"],
+    }
+
+
+def agreement(a: dict, b: dict) -> dict:
+    """How two SFV results agree: Jaccard index of the selections, Spearman rho of the values."""
+    from scipy.stats import spearmanr
+
+    sa, sb = set(a["selected"]), set(b["selected"])
+    rho = spearmanr(a["shapley"], b["shapley"]).statistic
+    return {"jaccard": len(sa & sb) / max(1, len(sa | sb)), "spearman": float(rho),
+            "both": sorted(sa & sb), "only_" + a["scorer"]: sorted(sa - sb),
+            "only_" + b["scorer"]: sorted(sb - sa)}

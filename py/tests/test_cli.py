@@ -1,0 +1,63 @@
+"""The `tactile` command line: help on every subcommand, errors that name the culprit."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tactile.cli import main
+
+SUBCOMMANDS = ["simulate", "import", "sfv", "train", "export", "evaluate", "report"]
+
+
+@pytest.mark.parametrize("sub", SUBCOMMANDS)
+def test_every_subcommand_has_help(sub, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([sub, "--help"])
+    assert e.value.code == 0
+    assert "usage: tactile " + sub in capsys.readouterr().out
+
+
+def test_console_entry_runs_as_a_module():
+    out = subprocess.run([sys.executable, "-m", "tactile.cli", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and all(s in out.stdout for s in SUBCOMMANDS)
+
+
+def test_simulate_writes_both_sides(tmp_path, capsys):
+    assert main(["simulate", "--task", "tapping-max-stiffness-z", "--seconds", "1", "--out",
+                 str(tmp_path / "t.npz")]) == 0
+    z = np.load(tmp_path / "t.npz")
+    assert z["operator"].shape == (1000, 9) and z["robot"].shape == (1000, 9)
+
+
+def test_unknown_task_names_the_option(capsys):
+    assert main(["simulate", "--task", "juggling", "--out", "x.npz"]) == 2
+    err = capsys.readouterr().err
+    assert "--task" in err and "juggling" in err
+
+
+def test_missing_trace_file_names_the_file(tmp_path, capsys):
+    missing = tmp_path / "nope.txt"
+    assert main(["sfv", "--trace", str(missing), "--out", str(tmp_path)]) == 2
+    assert str(missing) in capsys.readouterr().err
+
+
+def test_malformed_trace_names_the_file(tmp_path, capsys):
+    bad = tmp_path / "bad.txt"
+    bad.write_text("time a b\n1 2 x\n")
+    assert main(["import", str(bad), "--out", str(tmp_path / "o.npz")]) == 2
+    assert str(bad) in capsys.readouterr().err
+
+
+def test_unknown_channel_names_the_option_and_channel(tmp_path, capsys):
+    assert main(["train", "--task", "tapping-max-stiffness-z", "--seconds", "1", "--channels", "p_x,q_q",
+                 "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--channels" in err and "q_q" in err
+
+
+def test_export_without_a_trained_model_names_the_directory(tmp_path, capsys):
+    assert main(["export", "--model", str(tmp_path), "--task", "tapping-max-stiffness-z",
+                 "--out", str(tmp_path / "b")]) == 2
+    assert str(tmp_path) in capsys.readouterr().err

@@ -1,0 +1,37 @@
+"""Evaluation metrics and protocol, against hand-computed values; the model really learns."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tactile.data import simulate
+from tactile.evaluate import EvalOptions, channel_metrics, evaluate_recording
+
+
+def test_metrics_match_their_definitions_on_a_hand_example():
+    y = np.array([[[1.0, 0.0]], [[2.0, 10.0]]])          # k=2, H=1, C=2
+    y_hat = np.array([[[1.05, 0.5]], [[2.5, 10.0]]])
+    var = np.array([[[0.01, 1.0]], [[0.01, 4.0]]])
+    m = channel_metrics(y, y_hat, var, rng99=np.array([1.0, 10.0]), std=np.array([0.5, 2.0]))
+    np.testing.assert_allclose(m["acc_rel"][0], [0.5, 0.5])     # |0.05|/1 < 0.1; 0.5/2 no; 0.5/1e-8 no; 0 yes
+    np.testing.assert_allclose(m["acc_range"][0], [0.5, 1.0])   # tolerances 0.1 and 1.0
+    np.testing.assert_allclose(m["rmse"][0], [math.sqrt((0.05**2 + 0.5**2) / 2), math.sqrt(0.125)])
+    np.testing.assert_allclose(m["nrmse"][0], m["rmse"][0] / [0.5, 2.0])
+    nlpd0 = np.mean([0.5 * math.log(2 * math.pi * 0.01) + 0.05**2 / 0.02,
+                     0.5 * math.log(2 * math.pi * 0.01) + 0.5**2 / 0.02])
+    assert m["nlpd"][0, 0] == pytest.approx(nlpd0)
+    np.testing.assert_allclose(m["cov95"][0], [0.5, 1.0])
+
+
+def test_protocol_scores_baselines_on_every_side_channel_and_horizon():
+    rec = simulate("horizontal-movement-slow", 6.0, seed=2)
+    rows, info = evaluate_recording(rec, EvalOptions(methods=["zoh", "linear", "gp"], gp_history=60, gp_n_opt=60))
+    assert len(rows) == 3 * 2 * 9 * 10
+    by = {(r["side"], r["method"], r["channel"], r["horizon"]): r for r in rows}
+    # ZOH is exact at no horizon but degrades with it on a moving position.
+    assert by[("operator", "zoh", "p_x", 10)]["rmse"] > by[("operator", "zoh", "p_x", 1)]["rmse"]
+    # Smooth motion: linear extrapolation and the GP beat ZOH on position ten steps ahead.
+    for m in ("linear", "gp"):
+        assert by[("operator", m, "p_x", 10)]["nrmse"] < by[("operator", "zoh", "p_x", 10)]["nrmse"]
+    assert 0.0 < by[("operator", "gp", "p_x", 5)]["cov95"] <= 1.0
