@@ -274,3 +274,30 @@ fn duplicate_inputs_without_noise_escalate_jitter_and_report_it() {
     let batch = gp.to_fitted().unwrap();
     assert_eq!(batch.jitter(), gp.jitter());
 }
+
+#[test]
+fn a_window_built_from_more_samples_than_fit_keeps_the_newest() {
+    let n = 30;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let x = tactile_gp::Mat::from_fn(n, 2, |_, _| rng.random_range(-1.0f64..1.0));
+    let y = tactile_gp::Mat::from_fn(n, 2, |i, c| x[(i, c)].sin() * 3.0 + 1.0);
+    let hyper = Hyperparameters::isotropic(Kernel::Matern52, 1.0, 0.8, 1e-3);
+    let mut gp = OnlineGp::from_samples(
+        hyper,
+        x.as_ref(),
+        y.as_ref(),
+        20,
+        FitOptions::standardised(),
+    )
+    .unwrap();
+    assert_eq!(gp.len(), 20);
+    assert_eq!(gp.oldest().unwrap().get(), 10);
+    assert_eq!(gp.newest().unwrap().get(), 29);
+    assert_eq!(gp.inputs(), x.as_ref().subrows(10, 20));
+    // Standardisation comes from the kept window only.
+    let kept = y.as_ref().subrows(10, 20);
+    let mean0 = (0..20).map(|i| kept[(i, 0)]).sum::<f64>() / 20.0;
+    assert!((gp.output_scaling().offset()[0] - mean0).abs() <= 1e-14 * mean0.abs().max(1.0));
+    let probe = vec![vec![0.1, -0.2]];
+    check_against_refit(&mut gp, &probe, 1e-12);
+}
