@@ -40,7 +40,14 @@ pub(crate) fn allocate_table(players: usize) -> Result<Vec<f64>, SfvError> {
     }
     let len = 1usize << players;
     let bytes = (len as u128) * std::mem::size_of::<f64>() as u128;
-    let available = available_memory();
+    // Below this size a failure is implausible and reading /proc/meminfo
+    // would cost more than scoring a small game.
+    const CHECK_ABOVE_BYTES: u128 = 64 << 20;
+    let available = if bytes > CHECK_ABOVE_BYTES {
+        available_memory()
+    } else {
+        None
+    };
     if let Some(a) = available
         && bytes > u128::from(a)
     {
