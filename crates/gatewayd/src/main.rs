@@ -1,1 +1,267 @@
-fn main() {}
+//! `gatewayd`: the tactile edge gateway.
+//!
+//! Exit codes: 0 clean shutdown (or a valid `--check-config`); 1 runtime
+//! failure (iceoryx2, recording, predictors, a demo peer failed); 2 invalid
+//! command line or configuration.
+
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitCode};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use tactile_gatewayd::{Config, Control, ExitReason, Gateway, StatsSnapshot, Summary};
+
+/// The tactile edge gateway: forwards operator commands and robot force
+/// feedback over iceoryx2, substituting predictions for late or lost samples.
+///
+/// Exit codes: 0 clean shutdown or valid config; 1 runtime failure;
+/// 2 invalid command line or configuration.
+#[derive(Debug, Parser)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    /// The gateway configuration (see the commented edge.toml).
+    #[arg(long, value_name = "FILE")]
+    config: PathBuf,
+    /// Validate the configuration, print the resolved plan and exit.
+    #[arg(long)]
+    check_config: bool,
+    /// Also spawn simulated operator and robot peers (the demo), stop after
+    /// the configured duration and print a summary.
+    #[arg(long)]
+    demo: bool,
+    /// Override the demo's duration, in seconds.
+    #[arg(long, value_name = "SECONDS", requires = "demo")]
+    demo_duration: Option<f64>,
+}
+
+const EXIT_RUNTIME: u8 = 1;
+const EXIT_CONFIG: u8 = 2;
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(EXIT_CONFIG)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    let config = match Config::load(&cli.config) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("gatewayd: {e}");
+            return ExitCode::from(EXIT_CONFIG);
+        }
+    };
+    if cli.check_config {
+        print_plan(&config);
+        return ExitCode::SUCCESS;
+    }
+    match run(&cli, &config) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("gatewayd: {e:#}");
+            ExitCode::from(EXIT_RUNTIME)
+        }
+    }
+}
+
+fn print_plan(config: &Config) {
+    println!("config {} is valid", config.source.display());
+    println!("  node {} | wait {:?}", config.node_name, config.wait);
+    for (name, d) in [
+        ("operator -> robot", &config.operator),
+        ("robot -> operator", &config.robot),
+    ] {
+        println!(
+            "  {name}: period {} us, slack {} us, predictors {:?}, safety after {} predictions or variance > {}",
+            d.params.period_ns / 1000,
+            d.params.slack_ns / 1000,
+            d.predictor.chain,
+            d.params.max_predictions,
+            d.params.variance_limit,
+        );
+        if let Some(m) = &d.predictor.missing_bundle {
+            println!(
+                "    bundle {} not present: the fallbacks will be used",
+                m.display()
+            );
+        }
+    }
+    match &config.recording {
+        Some(r) => println!("  recording to {}", r.directory.display()),
+        None => println!("  recording off"),
+    }
+    match config.metrics.prometheus {
+        Some(a) => println!("  prometheus on http://{a}/metrics"),
+        None => println!("  prometheus off"),
+    }
+}
+
+fn run(cli: &Cli, config: &Config) -> Result<()> {
+    let control = Control::new();
+    control.install_sighup()?;
+    let mut gateway = Gateway::start(config).context("starting the gateway")?;
+    tracing::info!(config = %config.source.display(), wait = ?config.wait, "gatewayd running");
+    if let Some(addr) = gateway.prometheus_addr() {
+        tracing::info!("prometheus metrics on http://{addr}/metrics");
+    }
+    let summary = if cli.demo {
+        let duration = cli
+            .demo_duration
+            .map(Duration::from_secs_f64)
+            .unwrap_or(config.demo.duration);
+        run_demo(config, gateway, &control, duration)?
+    } else {
+        let reason = gateway.run(&control, &mut |_| {})?;
+        gateway.finish(reason)?
+    };
+    print_summary(&summary);
+    Ok(())
+}
+
+struct Peers(Vec<(String, Child)>);
+
+impl Drop for Peers {
+    fn drop(&mut self) {
+        for (_, child) in &mut self.0 {
+            if let Ok(None) = child.try_wait() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+}
+
+fn run_demo(
+    config: &Config,
+    mut gateway: Gateway,
+    control: &Control,
+    duration: Duration,
+) -> Result<Summary> {
+    let exe = std::env::current_exe().context("locating gatewayd")?;
+    let peer = exe.with_file_name("peer");
+    anyhow::ensure!(
+        peer.is_file(),
+        "the demo needs the peer binary next to gatewayd ({}); build it with `cargo build -p tactile-gatewayd --bins`",
+        peer.display()
+    );
+    let d = &config.demo;
+    let samples = (duration.as_secs_f64() * 1e9 / config.operator.params.period_ns as f64) as u64;
+    let mut peers = Peers(Vec::new());
+    for (side, seed) in [("operator", d.seed), ("robot", d.seed + 1)] {
+        let child = Command::new(&peer)
+            .args([
+                "--config",
+                &config.source.display().to_string(),
+                "--side",
+                side,
+            ])
+            .args([
+                "--samples",
+                &samples.to_string(),
+                "--seed",
+                &seed.to_string(),
+            ])
+            .args([
+                "--loss",
+                &d.loss.to_string(),
+                "--burst-start",
+                &d.burst_start.to_string(),
+            ])
+            .args(["--burst-length", &d.burst_length.to_string()])
+            .args([
+                "--delay-us",
+                &d.delay_us.to_string(),
+                "--jitter-us",
+                &d.jitter_us.to_string(),
+            ])
+            .args(["--wait-for-peers-s", "10", "--linger-ms", "300"])
+            .spawn()
+            .with_context(|| format!("spawning the {side} peer"))?;
+        peers.0.push((side.to_owned(), child));
+    }
+    println!(
+        "demo: gateway + operator and robot peers for {:.0} s (Ctrl-C to stop early)",
+        duration.as_secs_f64()
+    );
+    let started = Instant::now();
+    let limit = duration + Duration::from_secs(12);
+    let mut peers_done = false;
+    let mut on_stats = |s: &StatsSnapshot| {
+        print_live(s);
+        if !peers_done
+            && peers
+                .0
+                .iter_mut()
+                .all(|(_, c)| matches!(c.try_wait(), Ok(Some(_))))
+        {
+            peers_done = true;
+        }
+        if peers_done || started.elapsed() > limit {
+            control.request_stop();
+        }
+    };
+    let reason = gateway.run(control, &mut on_stats)?;
+    drop(on_stats);
+    let mut failures = Vec::new();
+    for (side, child) in &mut peers.0 {
+        if reason == ExitReason::Signal {
+            let _ = child.wait();
+            continue;
+        }
+        match child.try_wait() {
+            Ok(Some(status)) if status.success() => {}
+            Ok(Some(status)) => failures.push(format!("{side} peer exited with {status}")),
+            _ => failures.push(format!("{side} peer did not finish in time")),
+        }
+    }
+    // The summary must be written even when a peer failed.
+    let summary = gateway.finish(reason)?;
+    if !failures.is_empty() {
+        print_summary(&summary);
+        anyhow::bail!("{}", failures.join("; "));
+    }
+    Ok(summary)
+}
+
+fn print_live(s: &StatsSnapshot) {
+    for d in &s.directions {
+        println!("[{:6.1} s] {}", s.uptime_ns as f64 / 1e9, d.summary_line());
+    }
+}
+
+fn print_summary(summary: &Summary) {
+    println!("gatewayd stopped ({:?})", summary.reason);
+    for d in &summary.stats.directions {
+        println!("  {}", d.summary_line());
+        for c in &d.channels {
+            if let (Some(acc), Some(rmse)) = (c.acc_range, c.rmse) {
+                println!(
+                    "    {:>4}: acc_range {:5.1}%  rmse {:.3e}  ({} scored)",
+                    c.name,
+                    100.0 * acc,
+                    rmse,
+                    c.scored
+                );
+            }
+        }
+    }
+    for r in &summary.recordings {
+        println!("  recording: {}", r.display());
+    }
+    if summary.records_dropped > 0 {
+        println!("  recorder dropped {} records", summary.records_dropped);
+    }
+}

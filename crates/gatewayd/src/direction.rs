@@ -1,0 +1,693 @@
+use hdrhistogram::Histogram;
+
+use crate::interim::{
+    ChannelKind, MAX_CHANNELS, Predictor, PredictorId, RejectReason, Sample, SampleFlags, Schema,
+    Side, WIRE_VERSION,
+};
+use crate::score::OnlineScore;
+
+/// The timing and safety parameters of one direction, already validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DirectionParams {
+    /// The side whose samples flow through this direction.
+    pub schema: Schema,
+    /// Nominal sample period.
+    pub period_ns: u64,
+    /// Tolerance past the expected arrival before a sample counts as missing.
+    pub slack_ns: u64,
+    /// Silence after which the stream is declared lost and substitution stops.
+    pub stream_timeout_ns: u64,
+    /// Samples held back at most while an earlier one is still awaited.
+    pub reorder_capacity: usize,
+    /// How many recent outputs stay available for scoring late samples.
+    pub score_window: usize,
+    /// Forward late true samples (flagged LATE) in addition to the substitute.
+    pub forward_late: bool,
+    /// A sequence jump larger than this starts a new session.
+    pub resync_gap: u64,
+    /// Arrivals per re-estimate of the arrival schedule.
+    pub anchor_window: u64,
+    /// Consecutive substitutions before the safety hold engages.
+    pub max_predictions: u32,
+    /// Predicted variance above which the safety hold engages.
+    pub variance_limit: f64,
+    /// Time over which the held force ramps to zero.
+    pub force_ramp_ns: u64,
+    /// |value| bound per channel applied to every output.
+    pub output_limit: Vec<f64>,
+    /// Scale per channel for `acc_range` (P99 − P1).
+    pub accuracy_range: Vec<f64>,
+}
+
+/// Something the direction reports besides samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DirectionEvent {
+    /// A stream started; `resync` when it replaced a running one.
+    SessionStart {
+        /// First sequence number of the session.
+        sequence: u64,
+        /// Whether a running session was replaced.
+        resync: bool,
+    },
+    /// No sample for the stream timeout: substitution stopped.
+    StreamLost {
+        /// Last sequence published.
+        last_sequence: u64,
+    },
+    /// The safety hold engaged.
+    SafetyEngaged {
+        /// First held sequence.
+        sequence: u64,
+        /// Why.
+        reason: SafetyReason,
+    },
+    /// A real sample ended the safety hold.
+    SafetyReleased {
+        /// The real sample's sequence.
+        sequence: u64,
+    },
+    /// New predictors were swapped in.
+    PredictorReloaded {
+        /// Which predictor now leads.
+        predictor: PredictorId,
+    },
+}
+
+/// Why the safety hold engaged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SafetyReason {
+    /// More consecutive substitutions than allowed.
+    TooManyPredictions,
+    /// The predicted variance exceeded the bound.
+    UncertaintyGate,
+    /// The predictor could not predict.
+    PredictorFailed,
+}
+
+impl SafetyReason {
+    /// Label for logs and events.
+    pub const fn label(self) -> &'static str {
+        match self {
+            SafetyReason::TooManyPredictions => "too-many-predictions",
+            SafetyReason::UncertaintyGate => "uncertainty-gate",
+            SafetyReason::PredictorFailed => "predictor-failed",
+        }
+    }
+}
+
+/// Where a direction's results go: the wire, the recording, the log.
+pub trait DirectionSink {
+    /// Publish an output sample.
+    fn publish(&mut self, sample: &Sample);
+    /// Record an input sample as received (valid or not).
+    fn record_input(&mut self, now_ns: u64, sample: &Sample);
+    /// Record an output sample.
+    fn record_output(&mut self, now_ns: u64, sample: &Sample);
+    /// Report an event.
+    fn event(&mut self, now_ns: u64, event: DirectionEvent);
+}
+
+/// Counters and histograms of one direction.
+#[derive(Debug, Clone)]
+pub struct DirectionMetrics {
+    /// Samples received, valid or not, duplicates included.
+    pub received: u64,
+    /// Valid samples that arrived before their deadline.
+    pub on_time: u64,
+    /// Valid samples that arrived after their deadline (scored or not).
+    pub late: u64,
+    /// Late samples whose substitution was scored.
+    pub late_scored: u64,
+    /// Substituted samples published (predicted or held).
+    pub substituted: u64,
+    /// Of those, produced by the safety hold.
+    pub held: u64,
+    /// Real samples published.
+    pub forwarded: u64,
+    /// Duplicates dropped.
+    pub duplicates: u64,
+    /// Malformed samples by [`RejectReason`] code.
+    pub malformed: [u64; 8],
+    /// Output values clamped to the configured limit.
+    pub clamped: u64,
+    /// Predictor calls that failed.
+    pub predictor_errors: u64,
+    /// Sessions started.
+    pub sessions: u64,
+    /// Real sample: arrival to publication, ns.
+    pub residence_ns: Histogram<u64>,
+    /// Substitute: deadline to publication, ns.
+    pub substitution_delay_ns: Histogram<u64>,
+    /// In-order real sample: taken from the subscriber to published, ns
+    /// (measured by the gateway around [`Direction::on_sample`]).
+    pub forward_ns: Histogram<u64>,
+}
+
+impl DirectionMetrics {
+    fn new() -> DirectionMetrics {
+        let hist = || Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("static bounds");
+        DirectionMetrics {
+            received: 0,
+            on_time: 0,
+            late: 0,
+            late_scored: 0,
+            substituted: 0,
+            held: 0,
+            forwarded: 0,
+            duplicates: 0,
+            malformed: [0; 8],
+            clamped: 0,
+            predictor_errors: 0,
+            sessions: 0,
+            residence_ns: hist(),
+            substitution_delay_ns: hist(),
+            forward_ns: hist(),
+        }
+    }
+
+    /// Substitutions whose true sample never arrived (so far).
+    pub fn lost(&self) -> u64 {
+        self.substituted.saturating_sub(self.late_scored)
+    }
+
+    /// Malformed samples, all reasons.
+    pub fn malformed_total(&self) -> u64 {
+        self.malformed.iter().sum()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OutStatus {
+    Empty,
+    Real,
+    Substituted,
+    Corrected,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct OutRecord {
+    sequence: u64,
+    status: OutStatus,
+    values: [f64; MAX_CHANNELS],
+    variance: [f64; MAX_CHANNELS],
+}
+
+const EMPTY_RECORD: OutRecord = OutRecord {
+    sequence: u64::MAX,
+    status: OutStatus::Empty,
+    values: [0.0; MAX_CHANNELS],
+    variance: [0.0; MAX_CHANNELS],
+};
+
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    sample: Sample,
+    arrived_ns: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Hold {
+    start_sequence: u64,
+    values: [f64; MAX_CHANNELS],
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Session {
+    anchor_sequence: u64,
+    /// Earliest arrival-time offset: expected arrival of `s` is
+    /// `anchor_ns + (s - anchor_sequence) · period`.
+    anchor_ns: i128,
+    window_min_ns: i128,
+    window_count: u64,
+    next_out: u64,
+    last_arrival_ns: u64,
+    last_source_ns: u64,
+    last_source_sequence: u64,
+    consecutive_substitutions: u32,
+    hold: Option<Hold>,
+    last_output: [f64; MAX_CHANNELS],
+}
+
+/// One direction of the gateway: sequence tracking, deadlines, substitution,
+/// late-sample scoring, duplicate and reorder handling, and the safety hold.
+///
+/// Outputs leave strictly in sequence order, each sequence number once: a
+/// sample that overtakes an earlier one waits (at most `reorder_capacity`
+/// samples) until the earlier one arrives or its deadline passes. The deadline
+/// of sequence `s` is `anchor + (s − s₀)·period + slack`, where the anchor is
+/// the earliest arrival offset seen over a window of `anchor_window` arrivals,
+/// so jitter only ever adds delay relative to the anchor.
+///
+/// The direction never reads a clock; every call passes `now_ns`, which makes
+/// it deterministic under test.
+pub struct Direction {
+    params: DirectionParams,
+    channels: usize,
+    side: Side,
+    force_channels: Vec<usize>,
+    velocity_channels: Vec<usize>,
+    predictor: Box<dyn Predictor>,
+    session: Option<Session>,
+    pending: Vec<Option<Pending>>,
+    outputs: Vec<OutRecord>,
+    metrics: DirectionMetrics,
+    score: OnlineScore,
+    mean: [f64; MAX_CHANNELS],
+    variance: [f64; MAX_CHANNELS],
+}
+
+impl std::fmt::Debug for Direction {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Direction")
+            .field("side", &self.side)
+            .field("predictor", &self.predictor.id())
+            .field("session", &self.session.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Direction {
+    /// A direction for `params.schema.side` that substitutes with `predictor`.
+    pub fn new(params: DirectionParams, predictor: Box<dyn Predictor>) -> Direction {
+        let channels = params.schema.len();
+        let of_kind = |kind| {
+            params
+                .schema
+                .channels
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.kind == kind)
+                .map(|(i, _)| i)
+                .collect::<Vec<_>>()
+        };
+        Direction {
+            channels,
+            side: params.schema.side,
+            force_channels: of_kind(ChannelKind::Force),
+            velocity_channels: of_kind(ChannelKind::Velocity),
+            predictor,
+            session: None,
+            pending: vec![None; params.reorder_capacity.max(1)],
+            outputs: vec![EMPTY_RECORD; params.score_window.max(1)],
+            metrics: DirectionMetrics::new(),
+            score: OnlineScore::new(&params.accuracy_range),
+            mean: [0.0; MAX_CHANNELS],
+            variance: [0.0; MAX_CHANNELS],
+            params,
+        }
+    }
+
+    /// The side this direction carries.
+    pub fn side(&self) -> Side {
+        self.side
+    }
+
+    /// Counters and histograms.
+    pub fn metrics(&self) -> &DirectionMetrics {
+        &self.metrics
+    }
+
+    /// Online accuracy of the substitutions scored so far.
+    pub fn score(&self) -> &OnlineScore {
+        &self.score
+    }
+
+    /// Records the gateway's measured receive-to-publish time of a sample
+    /// that [`Direction::on_sample`] forwarded at once.
+    pub fn record_forward_ns(&mut self, ns: u64) {
+        self.metrics.forward_ns.saturating_record(ns.max(1));
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &DirectionParams {
+        &self.params
+    }
+
+    /// The predictor currently in use.
+    pub fn predictor_id(&self) -> PredictorId {
+        self.predictor.id()
+    }
+
+    /// Whether a stream is being tracked.
+    pub fn is_active(&self) -> bool {
+        self.session.is_some()
+    }
+
+    /// The next instant at which [`Direction::poll`] has work: the next
+    /// deadline or the stream timeout, whichever comes first.
+    pub fn next_wakeup_ns(&self) -> Option<u64> {
+        let s = self.session.as_ref()?;
+        let deadline = self.deadline_ns(s, s.next_out);
+        let timeout = s
+            .last_arrival_ns
+            .saturating_add(self.params.stream_timeout_ns);
+        Some(deadline.min(timeout))
+    }
+
+    fn deadline_ns(&self, s: &Session, sequence: u64) -> u64 {
+        let offset = (i128::from(sequence) - i128::from(s.anchor_sequence))
+            * i128::from(self.params.period_ns);
+        let t = s.anchor_ns + offset + i128::from(self.params.slack_ns);
+        t.clamp(0, i128::from(u64::MAX)) as u64
+    }
+
+    /// Swaps in a new predictor, replaying the recent outputs as its history
+    /// so the stream continues without a cold start.
+    pub fn replace_predictor(
+        &mut self,
+        mut predictor: Box<dyn Predictor>,
+        now_ns: u64,
+        sink: &mut impl DirectionSink,
+    ) {
+        predictor.reset();
+        if let Some(s) = &self.session {
+            let window = self.outputs.len() as u64;
+            let first = s.next_out.saturating_sub(window).max(s.anchor_sequence);
+            for seq in first..s.next_out {
+                let rec = &self.outputs[(seq % window) as usize];
+                if rec.sequence == seq && rec.status != OutStatus::Empty {
+                    let _ = predictor.observe(seq, &rec.values[..self.channels]);
+                }
+            }
+        }
+        self.predictor = predictor;
+        sink.event(
+            now_ns,
+            DirectionEvent::PredictorReloaded {
+                predictor: self.predictor.id(),
+            },
+        );
+    }
+
+    /// Handles one received sample. A sample still queued when its deadline
+    /// passed is accepted if its substitute has not been published yet, so
+    /// drain the subscriber before calling [`Direction::poll`].
+    pub fn on_sample(&mut self, now_ns: u64, sample: &Sample, sink: &mut impl DirectionSink) {
+        self.metrics.received += 1;
+        sink.record_input(now_ns, sample);
+        if let Err(reject) = sample.validate(&self.params.schema) {
+            self.count_malformed(reject.reason);
+            return;
+        }
+        let seq = sample.sequence;
+        let restart = match &self.session {
+            None => Some(false),
+            Some(s) => {
+                let behind = s.next_out.saturating_sub(seq);
+                let ahead = seq.saturating_sub(s.next_out);
+                (behind > self.params.resync_gap || ahead > self.params.resync_gap).then_some(true)
+            }
+        };
+        if let Some(resync) = restart {
+            self.start_session(now_ns, seq, resync, sink);
+        }
+        let Some(s) = self.session.as_mut() else {
+            return;
+        };
+        s.last_arrival_ns = now_ns;
+        let offset = i128::from(now_ns)
+            - (i128::from(seq) - i128::from(s.anchor_sequence)) * i128::from(self.params.period_ns);
+        s.window_min_ns = s.window_min_ns.min(offset);
+        s.anchor_ns = s.anchor_ns.min(offset);
+        s.window_count += 1;
+        if s.window_count >= self.params.anchor_window {
+            s.anchor_ns = s.window_min_ns;
+            s.window_min_ns = i128::MAX;
+            s.window_count = 0;
+        }
+
+        if seq < s.next_out {
+            self.on_behind(now_ns, sample, sink);
+            return;
+        }
+        let cap = self.pending.len() as u64;
+        if let Some(p) = &self.pending[(seq % cap) as usize]
+            && p.sample.sequence == seq
+        {
+            self.metrics.duplicates += 1;
+            return;
+        }
+        self.metrics.on_time += 1;
+        // A sample too far ahead for the reorder buffer forces the earlier
+        // gaps to be substituted now rather than overwrite held samples.
+        while let Some(s) = &self.session
+            && seq >= s.next_out + cap
+        {
+            let next = s.next_out;
+            self.substitute(now_ns, next, sink);
+        }
+        self.pending[(seq % cap) as usize] = Some(Pending {
+            sample: *sample,
+            arrived_ns: now_ns,
+        });
+        self.release(now_ns, sink);
+    }
+
+    /// Resolves every deadline that has passed by `now_ns` and detects a lost
+    /// stream.
+    pub fn poll(&mut self, now_ns: u64, sink: &mut impl DirectionSink) {
+        loop {
+            let Some(s) = &self.session else { return };
+            if now_ns.saturating_sub(s.last_arrival_ns) > self.params.stream_timeout_ns {
+                let last_sequence = s.next_out.saturating_sub(1);
+                self.session = None;
+                self.pending.iter_mut().for_each(|p| *p = None);
+                sink.event(now_ns, DirectionEvent::StreamLost { last_sequence });
+                return;
+            }
+            let next = s.next_out;
+            let deadline = self.deadline_ns(s, next);
+            if now_ns < deadline {
+                return;
+            }
+            self.substitute(now_ns, next, sink);
+            self.metrics
+                .substitution_delay_ns
+                .saturating_record((now_ns - deadline).max(1));
+            self.release(now_ns, sink);
+        }
+    }
+
+    fn count_malformed(&mut self, reason: RejectReason) {
+        let code = usize::from(reason.code()).min(self.metrics.malformed.len() - 1);
+        self.metrics.malformed[code] += 1;
+    }
+
+    fn start_session(
+        &mut self,
+        now_ns: u64,
+        seq: u64,
+        resync: bool,
+        sink: &mut impl DirectionSink,
+    ) {
+        self.predictor.reset();
+        self.pending.iter_mut().for_each(|p| *p = None);
+        self.outputs.iter_mut().for_each(|r| *r = EMPTY_RECORD);
+        self.session = Some(Session {
+            anchor_sequence: seq,
+            anchor_ns: i128::from(now_ns),
+            window_min_ns: i128::MAX,
+            window_count: 0,
+            next_out: seq,
+            last_arrival_ns: now_ns,
+            last_source_ns: 0,
+            last_source_sequence: seq,
+            consecutive_substitutions: 0,
+            hold: None,
+            last_output: [0.0; MAX_CHANNELS],
+        });
+        self.metrics.sessions += 1;
+        sink.event(
+            now_ns,
+            DirectionEvent::SessionStart {
+                sequence: seq,
+                resync,
+            },
+        );
+    }
+
+    fn on_behind(&mut self, now_ns: u64, sample: &Sample, sink: &mut impl DirectionSink) {
+        let seq = sample.sequence;
+        let window = self.outputs.len() as u64;
+        let rec = &mut self.outputs[(seq % window) as usize];
+        if rec.sequence != seq {
+            // Older than the scoring window (or before the session): late but unscorable.
+            self.metrics.late += 1;
+            return;
+        }
+        match rec.status {
+            OutStatus::Real | OutStatus::Corrected | OutStatus::Empty => {
+                self.metrics.duplicates += 1;
+            }
+            OutStatus::Substituted => {
+                self.metrics.late += 1;
+                self.metrics.late_scored += 1;
+                rec.status = OutStatus::Corrected;
+                let (values, variance) = (rec.values, rec.variance);
+                self.score.score(&values, &variance, sample.values());
+                if self.predictor.correct(seq, sample.values()).is_err() {
+                    self.metrics.predictor_errors += 1;
+                }
+                if self.params.forward_late {
+                    let mut out = *sample;
+                    out.flags = SampleFlags::REAL | SampleFlags::LATE;
+                    out.predictor = PredictorId::None as u8;
+                    out.variance = [0.0; MAX_CHANNELS];
+                    self.clamp(&mut out.values);
+                    sink.publish(&out);
+                    sink.record_output(now_ns, &out);
+                }
+            }
+        }
+    }
+
+    fn release(&mut self, now_ns: u64, sink: &mut impl DirectionSink) {
+        let cap = self.pending.len() as u64;
+        loop {
+            let Some(s) = &self.session else { return };
+            let next = s.next_out;
+            let slot = (next % cap) as usize;
+            match self.pending[slot] {
+                Some(p) if p.sample.sequence == next => {
+                    self.pending[slot] = None;
+                    self.forward(now_ns, &p, sink);
+                }
+                _ => return,
+            }
+        }
+    }
+
+    fn forward(&mut self, now_ns: u64, p: &Pending, sink: &mut impl DirectionSink) {
+        let seq = p.sample.sequence;
+        if self.predictor.observe(seq, p.sample.values()).is_err() {
+            self.metrics.predictor_errors += 1;
+        }
+        let mut out = p.sample;
+        out.flags = SampleFlags::REAL;
+        out.predictor = PredictorId::None as u8;
+        out.variance = [0.0; MAX_CHANNELS];
+        out.values[self.channels..].fill(0.0);
+        self.clamp(&mut out.values);
+        let s = self
+            .session
+            .as_mut()
+            .expect("forward runs inside a session");
+        if s.hold.take().is_some() {
+            sink.event(now_ns, DirectionEvent::SafetyReleased { sequence: seq });
+        }
+        s.consecutive_substitutions = 0;
+        s.last_source_ns = out.source_time_ns;
+        s.last_source_sequence = seq;
+        s.last_output = out.values;
+        s.next_out = seq + 1;
+        sink.publish(&out);
+        sink.record_output(now_ns, &out);
+        self.metrics.forwarded += 1;
+        self.metrics
+            .residence_ns
+            .saturating_record(now_ns.saturating_sub(p.arrived_ns).max(1));
+        self.store(seq, OutStatus::Real, &out);
+    }
+
+    fn substitute(&mut self, now_ns: u64, seq: u64, sink: &mut impl DirectionSink) {
+        let n = self.channels;
+        let predicted =
+            self.predictor
+                .predict_next(seq, &mut self.mean[..n], &mut self.variance[..n]);
+        let source = self.predictor.id();
+        let s = self
+            .session
+            .as_mut()
+            .expect("substitute runs inside a session");
+        s.consecutive_substitutions = s.consecutive_substitutions.saturating_add(1);
+        let trip = if predicted.is_err() {
+            self.metrics.predictor_errors += 1;
+            Some(SafetyReason::PredictorFailed)
+        } else if s.consecutive_substitutions > self.params.max_predictions {
+            Some(SafetyReason::TooManyPredictions)
+        } else if self.variance[..n]
+            .iter()
+            .any(|v| !(*v <= self.params.variance_limit))
+        {
+            Some(SafetyReason::UncertaintyGate)
+        } else {
+            None
+        };
+        if let (Some(reason), None) = (trip, &s.hold) {
+            s.hold = Some(Hold {
+                start_sequence: seq,
+                values: s.last_output,
+            });
+            sink.event(
+                now_ns,
+                DirectionEvent::SafetyEngaged {
+                    sequence: seq,
+                    reason,
+                },
+            );
+        }
+
+        let mut out = Sample::zeroed();
+        out.version = WIRE_VERSION;
+        out.side = self.side.as_u8();
+        out.channel_count = n as u32;
+        out.sequence = seq;
+        out.source_time_ns = s
+            .last_source_ns
+            .saturating_add(seq.saturating_sub(s.last_source_sequence) * self.params.period_ns);
+        if let Some(hold) = &s.hold {
+            let k = seq - hold.start_sequence;
+            let elapsed = k.saturating_mul(self.params.period_ns) as f64;
+            let ramp = self.params.force_ramp_ns.max(1) as f64;
+            let factor = (1.0 - elapsed / ramp).max(0.0);
+            out.values = hold.values;
+            for &c in &self.velocity_channels {
+                out.values[c] = 0.0;
+            }
+            for &c in &self.force_channels {
+                out.values[c] *= factor;
+            }
+            out.flags = SampleFlags::PREDICTED | SampleFlags::HELD;
+            if factor < 1.0 {
+                out.flags |= SampleFlags::DECAYED;
+            }
+            out.predictor = PredictorId::Hold as u8;
+            self.metrics.held += 1;
+        } else {
+            out.values[..n].copy_from_slice(&self.mean[..n]);
+            out.variance[..n].copy_from_slice(&self.variance[..n]);
+            out.flags = SampleFlags::PREDICTED;
+            out.predictor = source as u8;
+        }
+        self.clamp(&mut out.values);
+        let s = self
+            .session
+            .as_mut()
+            .expect("substitute runs inside a session");
+        s.last_output = out.values;
+        s.next_out = seq + 1;
+        sink.publish(&out);
+        sink.record_output(now_ns, &out);
+        self.metrics.substituted += 1;
+        self.store(seq, OutStatus::Substituted, &out);
+    }
+
+    fn clamp(&mut self, values: &mut [f64; MAX_CHANNELS]) {
+        for (v, limit) in values.iter_mut().zip(&self.params.output_limit) {
+            if v.abs() > *limit {
+                *v = v.clamp(-limit, *limit);
+                self.metrics.clamped += 1;
+            }
+        }
+    }
+
+    fn store(&mut self, seq: u64, status: OutStatus, out: &Sample) {
+        let window = self.outputs.len() as u64;
+        self.outputs[(seq % window) as usize] = OutRecord {
+            sequence: seq,
+            status,
+            values: out.values,
+            variance: out.variance,
+        };
+    }
+}

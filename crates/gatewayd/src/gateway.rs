@@ -1,0 +1,599 @@
+use std::cell::Cell;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, TryRecvError};
+use std::time::Duration;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+
+use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
+use crate::config::{Config, WaitStrategy};
+use crate::direction::{Direction, DirectionEvent, DirectionSink};
+use crate::interim::{Predictor, Sample, Side};
+use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
+use crate::metrics::{PrometheusEndpoint, StatsMessage, StatsSnapshot};
+use crate::predictors::{BuildError, build};
+use crate::record::{RecordError, Recording, SampleTopic};
+
+/// Failures of the gateway, each naming the resource involved.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GatewayError {
+    /// iceoryx2 failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// The recording failed.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// A predictor could not be built.
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    /// The Prometheus endpoint could not bind.
+    #[error("cannot serve Prometheus metrics on {addr}: {source}")]
+    Metrics {
+        /// The configured address.
+        addr: std::net::SocketAddr,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The deadline timer or the WaitSet failed.
+    #[error("event loop: {0}")]
+    EventLoop(String),
+    /// A signal handler could not be installed.
+    #[error("cannot install the {signal} handler: {source}")]
+    Signal {
+        /// Which signal.
+        signal: &'static str,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}
+
+/// Requests from outside the loop: stop, and reload the predictors.
+///
+/// SIGINT and SIGTERM are caught by iceoryx2 itself (its handler is installed
+/// lazily by the library and would replace any other), and the loop polls
+/// them through `Node::wait`; SIGHUP, which iceoryx2 leaves alone, sets the
+/// reload flag through signal-hook.
+#[derive(Debug, Clone, Default)]
+pub struct Control {
+    stop: Arc<AtomicBool>,
+    reload: Arc<AtomicBool>,
+}
+
+impl Control {
+    /// Fresh flags.
+    pub fn new() -> Control {
+        Control::default()
+    }
+
+    /// Routes SIGHUP to [`Control::request_reload`].
+    pub fn install_sighup(&self) -> Result<(), GatewayError> {
+        signal_hook::flag::register(signal_hook::consts::SIGHUP, self.reload.clone())
+            .map(|_| ())
+            .map_err(|source| GatewayError::Signal {
+                signal: "SIGHUP",
+                source,
+            })
+    }
+
+    /// Asks the loop to finish.
+    pub fn request_stop(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+
+    /// Asks the loop to rebuild its predictors (bundles re-read from disk).
+    pub fn request_reload(&self) {
+        self.reload.store(true, Ordering::Relaxed);
+    }
+
+    /// A handle that can stop the loop from another thread.
+    pub fn stop_flag(&self) -> Arc<AtomicBool> {
+        self.stop.clone()
+    }
+}
+
+/// Why the loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExitReason {
+    /// SIGTERM or SIGINT.
+    Signal,
+    /// [`Control::request_stop`].
+    Requested,
+}
+
+/// What a finished gateway reports.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    /// Why it stopped.
+    pub reason: ExitReason,
+    /// Final statistics.
+    pub stats: StatsSnapshot,
+    /// Recording files written.
+    pub recordings: Vec<PathBuf>,
+    /// Records dropped because the recorder could not keep up.
+    pub records_dropped: u64,
+}
+
+struct Port {
+    rx: SampleReceiver,
+    tx: SampleSender,
+}
+
+/// The running gateway: iceoryx2 ports, both directions, recording, metrics.
+pub struct Gateway {
+    ports: [Port; 2],
+    state: State,
+}
+
+struct State {
+    config: Config,
+    node: Node<ipc::Service>,
+    directions: [Direction; 2],
+    stats_publisher: Publisher<ipc::Service, StatsMessage, ()>,
+    recording: Option<Recording>,
+    prometheus: Option<PrometheusEndpoint>,
+    start_ns: u64,
+    wall_offset_ns: i128,
+    publish_errors: [u64; 2],
+    stale_nodes_cleaned: u64,
+}
+
+impl std::fmt::Debug for Gateway {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Gateway")
+            .field("node", &self.state.config.node_name)
+            .field("directions", &self.state.directions)
+            .finish_non_exhaustive()
+    }
+}
+
+fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], BuildError> {
+    Ok([
+        build(&config.operator.predictor, &config.operator.params.schema)?,
+        build(&config.robot.predictor, &config.robot.params.schema)?,
+    ])
+}
+
+impl Gateway {
+    /// Opens every resource; nothing is forwarded until [`Gateway::run`].
+    pub fn start(config: &Config) -> Result<Gateway, GatewayError> {
+        let [op, rb] = build_pair(config)?;
+        let (node, stale_nodes_cleaned) = create_node(&config.node_name)?;
+        // Installs iceoryx2's SIGINT/SIGTERM handler now rather than at the
+        // first loop check, so an early SIGTERM still shuts down cleanly.
+        let _ = node.wait(Duration::ZERO);
+        if stale_nodes_cleaned > 0 {
+            tracing::warn!(
+                count = stale_nodes_cleaned,
+                "removed stale iceoryx2 resources of dead nodes"
+            );
+        }
+        let buffer = config.services.subscriber_buffer;
+        let port = |side: Side| -> Result<Port, IpcError> {
+            Ok(Port {
+                rx: SampleReceiver::open(&node, config.services.input(side), buffer)?,
+                tx: SampleSender::open(&node, config.services.output(side), buffer)?,
+            })
+        };
+        let ports = [port(Side::Operator)?, port(Side::Robot)?];
+        let stats_publisher = stats_service(&node, &config.services.stats)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| IpcError::Service {
+                service: config.services.stats.clone(),
+                message: format!("{e:?}"),
+            })?;
+        let recording = match &config.recording {
+            Some(r) => Some(Recording::start(r, "gatewayd")?),
+            None => None,
+        };
+        let prometheus = match config.metrics.prometheus {
+            Some(addr) => Some(
+                PrometheusEndpoint::start(addr)
+                    .map_err(|source| GatewayError::Metrics { addr, source })?,
+            ),
+            None => None,
+        };
+        for (side, dir) in [
+            (Side::Operator, &config.operator),
+            (Side::Robot, &config.robot),
+        ] {
+            if let Some(missing) = &dir.predictor.missing_bundle {
+                tracing::warn!(side = side.name(), bundle = %missing.display(), "model bundle not found; using the fallbacks");
+            }
+        }
+        let start_ns = monotonic_ns();
+        let wall_offset_ns = i128::from(wall_ns()) - i128::from(monotonic_ns());
+        Ok(Gateway {
+            ports,
+            state: State {
+                directions: [
+                    Direction::new(config.operator.params.clone(), op),
+                    Direction::new(config.robot.params.clone(), rb),
+                ],
+                config: config.clone(),
+                node,
+                stats_publisher,
+                recording,
+                prometheus,
+                start_ns,
+                wall_offset_ns,
+                publish_errors: [0; 2],
+                stale_nodes_cleaned,
+            },
+        })
+    }
+
+    /// Dead nodes whose resources were removed at start.
+    pub fn stale_nodes_cleaned(&self) -> u64 {
+        self.state.stale_nodes_cleaned
+    }
+
+    /// The address the Prometheus endpoint is bound to.
+    pub fn prometheus_addr(&self) -> Option<std::net::SocketAddr> {
+        self.state.prometheus.as_ref().map(PrometheusEndpoint::addr)
+    }
+
+    /// Current statistics.
+    pub fn snapshot(&self) -> StatsSnapshot {
+        StatsSnapshot::of(
+            monotonic_ns().saturating_sub(self.state.start_ns),
+            &self.state.directions,
+        )
+    }
+
+    /// Forwards until SIGINT/SIGTERM or [`Control::request_stop`]. `on_stats`
+    /// sees every periodic snapshot.
+    pub fn run(
+        &mut self,
+        control: &Control,
+        on_stats: &mut dyn FnMut(&StatsSnapshot),
+    ) -> Result<ExitReason, GatewayError> {
+        let mut house = Housekeeping::new(&self.state.config);
+        match self.state.config.wait {
+            WaitStrategy::Spin => self
+                .state
+                .run_spin(&self.ports, control, &mut house, on_stats),
+            WaitStrategy::Event => self
+                .state
+                .run_event(&self.ports, control, &mut house, on_stats),
+        }
+    }
+
+    /// Publishes and records the final statistics, finishes the recording and
+    /// releases the iceoryx2 resources.
+    pub fn finish(self, reason: ExitReason) -> Result<Summary, GatewayError> {
+        let Gateway { ports, mut state } = self;
+        let now = monotonic_ns();
+        let stats = state.publish_stats(now)?;
+        drop(ports);
+        let records_dropped = state.recording.as_ref().map_or(0, Recording::dropped);
+        let recordings = match state.recording.take() {
+            Some(r) => r.finish()?,
+            None => Vec::new(),
+        };
+        Ok(Summary {
+            reason,
+            stats,
+            recordings,
+            records_dropped,
+        })
+    }
+}
+
+impl State {
+    fn sink<'a>(&'a mut self, ports: &'a [Port; 2], index: usize) -> (&'a mut Direction, Sink<'a>) {
+        let side = self.directions[index].side();
+        (
+            &mut self.directions[index],
+            Sink {
+                tx: &ports[index].tx,
+                recording: self.recording.as_ref(),
+                side,
+                wall_offset_ns: self.wall_offset_ns,
+                publish_errors: &mut self.publish_errors[index],
+            },
+        )
+    }
+
+    fn drain(&mut self, ports: &[Port; 2], index: usize) -> Result<(), GatewayError> {
+        loop {
+            let Some(sample) = ports[index].rx.receive()? else {
+                return Ok(());
+            };
+            let now = monotonic_ns();
+            let (dir, mut sink) = self.sink(ports, index);
+            let before = dir.metrics().forwarded;
+            dir.on_sample(now, &sample, &mut sink);
+            if dir.metrics().forwarded > before {
+                dir.record_forward_ns(monotonic_ns().saturating_sub(now));
+            }
+        }
+    }
+
+    fn poll(&mut self, ports: &[Port; 2], now: u64) {
+        for i in 0..2 {
+            let (dir, mut sink) = self.sink(ports, i);
+            dir.poll(now, &mut sink);
+        }
+    }
+
+    fn run_spin(
+        &mut self,
+        ports: &[Port; 2],
+        control: &Control,
+        house: &mut Housekeeping,
+        on_stats: &mut dyn FnMut(&StatsSnapshot),
+    ) -> Result<ExitReason, GatewayError> {
+        loop {
+            self.drain(ports, 0)?;
+            self.drain(ports, 1)?;
+            let now = monotonic_ns();
+            self.poll(ports, now);
+            if now >= house.next_check_ns {
+                if let Some(reason) = self.housekeeping(ports, now, control, house, on_stats)? {
+                    return Ok(reason);
+                }
+                house.next_check_ns = now + 1_000_000;
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    fn run_event(
+        &mut self,
+        ports: &[Port; 2],
+        control: &Control,
+        house: &mut Housekeeping,
+        on_stats: &mut dyn FnMut(&StatsSnapshot),
+    ) -> Result<ExitReason, GatewayError> {
+        let loop_error =
+            |what: &str, e: &dyn std::fmt::Debug| GatewayError::EventLoop(format!("{what}: {e:?}"));
+        let timer = DeadlineTimer::new().map_err(|e| loop_error("timerfd", &e))?;
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| loop_error("WaitSet", &e))?;
+        let g0 = waitset
+            .attach_notification(ports[0].rx.listener())
+            .map_err(|e| loop_error("attach", &e))?;
+        let g1 = waitset
+            .attach_notification(ports[1].rx.listener())
+            .map_err(|e| loop_error("attach", &e))?;
+        let gt = waitset
+            .attach_notification(&timer)
+            .map_err(|e| loop_error("attach", &e))?;
+        loop {
+            let now = monotonic_ns();
+            let wake = [
+                self.directions[0].next_wakeup_ns(),
+                self.directions[1].next_wakeup_ns(),
+            ]
+            .into_iter()
+            .flatten()
+            .fold(house.next_check_ns, u64::min);
+            timer
+                .arm(wake.max(now + 1))
+                .map_err(|e| loop_error("timerfd_settime", &e))?;
+            let fired = Cell::new(false);
+            let result = waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if id.has_event_from(&gt) {
+                            fired.set(true);
+                        }
+                        let _ = (id.has_event_from(&g0), id.has_event_from(&g1));
+                        CallbackProgression::Continue
+                    },
+                    Duration::from_millis(100),
+                )
+                .map_err(|e| loop_error("WaitSet wait", &e))?;
+            if matches!(
+                result,
+                WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+            ) {
+                return Ok(ExitReason::Signal);
+            }
+            if fired.get() {
+                timer.acknowledge();
+            }
+            ports[0].rx.drain_events();
+            ports[1].rx.drain_events();
+            self.drain(ports, 0)?;
+            self.drain(ports, 1)?;
+            let now = monotonic_ns();
+            self.poll(ports, now);
+            if now >= house.next_check_ns {
+                if let Some(reason) = self.housekeeping(ports, now, control, house, on_stats)? {
+                    return Ok(reason);
+                }
+                house.next_check_ns = now + 10_000_000;
+            }
+        }
+    }
+
+    fn housekeeping(
+        &mut self,
+        ports: &[Port; 2],
+        now: u64,
+        control: &Control,
+        house: &mut Housekeeping,
+        on_stats: &mut dyn FnMut(&StatsSnapshot),
+    ) -> Result<Option<ExitReason>, GatewayError> {
+        if self.node.wait(Duration::ZERO).is_err() {
+            return Ok(Some(ExitReason::Signal));
+        }
+        if control.stop.load(Ordering::Relaxed) {
+            return Ok(Some(ExitReason::Requested));
+        }
+        if control.reload.swap(false, Ordering::Relaxed) {
+            tracing::info!("SIGHUP: rebuilding predictors");
+            house.reload = Some(spawn_reload(&self.config));
+        }
+        if let Some(rx) = &house.reload {
+            match rx.try_recv() {
+                Ok(Ok([op, rb])) => {
+                    for (i, p) in [op, rb].into_iter().enumerate() {
+                        let (dir, mut sink) = self.sink(ports, i);
+                        dir.replace_predictor(p, now, &mut sink);
+                    }
+                    house.reload = None;
+                }
+                Ok(Err(e)) => {
+                    tracing::error!("reload failed, keeping the running predictors: {e}");
+                    house.reload = None;
+                }
+                Err(TryRecvError::Empty) => {}
+                Err(TryRecvError::Disconnected) => house.reload = None,
+            }
+        }
+        if now >= house.next_stats_ns {
+            house.next_stats_ns = now + house.stats_ns;
+            let snapshot = self.publish_stats(now)?;
+            if now >= house.next_log_ns {
+                house.next_log_ns = now + house.log_ns;
+                for d in &snapshot.directions {
+                    tracing::info!("{}", d.summary_line());
+                }
+            }
+            on_stats(&snapshot);
+        }
+        Ok(None)
+    }
+
+    fn publish_stats(&mut self, now: u64) -> Result<StatsSnapshot, GatewayError> {
+        let snapshot = StatsSnapshot::of(now.saturating_sub(self.start_ns), &self.directions);
+        let message = snapshot.wire(&self.directions);
+        if let Ok(slot) = self.stats_publisher.loan_uninit() {
+            let _ = slot.write_payload(message).send();
+        }
+        if let Some(r) = &self.recording {
+            r.stats(
+                self.wall(now),
+                serde_json::to_string(&snapshot).unwrap_or_default(),
+            );
+        }
+        if let Some(p) = &self.prometheus {
+            p.update(snapshot.prometheus());
+        }
+        Ok(snapshot)
+    }
+
+    fn wall(&self, now: u64) -> u64 {
+        (i128::from(now) + self.wall_offset_ns).max(0) as u64
+    }
+}
+
+fn spawn_reload(config: &Config) -> Receiver<Result<[Box<dyn Predictor>; 2], BuildError>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let config = config.clone();
+    std::thread::spawn(move || {
+        let _ = tx.send(build_pair(&config));
+    });
+    rx
+}
+
+struct Housekeeping {
+    next_check_ns: u64,
+    next_stats_ns: u64,
+    next_log_ns: u64,
+    stats_ns: u64,
+    log_ns: u64,
+    reload: Option<Receiver<Result<[Box<dyn Predictor>; 2], BuildError>>>,
+}
+
+impl Housekeeping {
+    fn new(config: &Config) -> Housekeeping {
+        let now = monotonic_ns();
+        let stats_ns = config.metrics.stats_interval.as_nanos() as u64;
+        let log_ns = config.metrics.log_interval.as_nanos() as u64;
+        Housekeeping {
+            next_check_ns: now,
+            next_stats_ns: now + stats_ns,
+            next_log_ns: now + log_ns,
+            stats_ns,
+            log_ns,
+            reload: None,
+        }
+    }
+}
+
+struct Sink<'a> {
+    tx: &'a SampleSender,
+    recording: Option<&'a Recording>,
+    side: Side,
+    wall_offset_ns: i128,
+    publish_errors: &'a mut u64,
+}
+
+impl Sink<'_> {
+    fn wall(&self, now: u64) -> u64 {
+        (i128::from(now) + self.wall_offset_ns).max(0) as u64
+    }
+}
+
+impl DirectionSink for Sink<'_> {
+    fn publish(&mut self, sample: &Sample) {
+        if let Err(e) = self.tx.send(sample) {
+            *self.publish_errors += 1;
+            if *self.publish_errors == 1 || (*self.publish_errors).is_power_of_two() {
+                tracing::error!(count = *self.publish_errors, "{e}");
+            }
+        }
+    }
+
+    fn record_input(&mut self, now_ns: u64, sample: &Sample) {
+        if let Some(r) = self.recording {
+            r.sample(SampleTopic::In(self.side), self.wall(now_ns), sample);
+        }
+    }
+
+    fn record_output(&mut self, now_ns: u64, sample: &Sample) {
+        if let Some(r) = self.recording {
+            r.sample(SampleTopic::Out(self.side), self.wall(now_ns), sample);
+        }
+    }
+
+    fn event(&mut self, now_ns: u64, event: DirectionEvent) {
+        let side = self.side.name();
+        let json = match event {
+            DirectionEvent::SessionStart { sequence, resync } => {
+                tracing::info!(side, sequence, resync, "stream started");
+                serde_json::json!({"event": "session-start", "side": side, "sequence": sequence, "resync": resync})
+            }
+            DirectionEvent::StreamLost { last_sequence } => {
+                tracing::warn!(
+                    side,
+                    last_sequence,
+                    "stream lost: no sample within the stream timeout"
+                );
+                serde_json::json!({"event": "stream-lost", "side": side, "last_sequence": last_sequence})
+            }
+            DirectionEvent::SafetyEngaged { sequence, reason } => {
+                tracing::warn!(
+                    side,
+                    sequence,
+                    reason = reason.label(),
+                    "safety hold engaged: holding position, ramping force to zero"
+                );
+                serde_json::json!({"event": "safety-engaged", "side": side, "sequence": sequence, "reason": reason.label()})
+            }
+            DirectionEvent::SafetyReleased { sequence } => {
+                tracing::info!(side, sequence, "safety hold released by a real sample");
+                serde_json::json!({"event": "safety-released", "side": side, "sequence": sequence})
+            }
+            DirectionEvent::PredictorReloaded { predictor } => {
+                tracing::info!(side, predictor = predictor.label(), "predictor reloaded");
+                serde_json::json!({"event": "predictor-reloaded", "side": side, "predictor": predictor.label()})
+            }
+        };
+        if let Some(r) = self.recording {
+            let mut json = json;
+            json["t_ns"] = serde_json::Value::from(self.wall(now_ns));
+            r.event(self.wall(now_ns), json.to_string());
+        }
+    }
+}

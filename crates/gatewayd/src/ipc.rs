@@ -1,0 +1,246 @@
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+use crate::interim::Sample;
+use crate::metrics::StatsMessage;
+
+/// iceoryx2 failures, each naming the service or node involved.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum IpcError {
+    /// A node could not be created.
+    #[error("cannot create iceoryx2 node `{name}`: {message}")]
+    Node {
+        /// Node name.
+        name: String,
+        /// iceoryx2's diagnosis.
+        message: String,
+    },
+    /// A service or one of its ports could not be opened.
+    #[error("iceoryx2 service `{service}`: {message}")]
+    Service {
+        /// Service name.
+        service: String,
+        /// iceoryx2's diagnosis.
+        message: String,
+    },
+    /// Sending or receiving failed.
+    #[error("iceoryx2 transfer on `{service}`: {message}")]
+    Transfer {
+        /// Service name.
+        service: String,
+        /// iceoryx2's diagnosis.
+        message: String,
+    },
+}
+
+fn service_error(service: &str, e: impl std::fmt::Debug) -> IpcError {
+    IpcError::Service {
+        service: service.to_owned(),
+        message: format!("{e:?}"),
+    }
+}
+
+/// Publishers and subscribers on one node share these limits, so that any
+/// process opening a service asks for what its creator provided.
+const MAX_PUBLISHERS: usize = 4;
+const MAX_SUBSCRIBERS: usize = 8;
+const MAX_NODES: usize = 16;
+
+/// Creates a node and removes the stale resources of dead nodes (a gateway or
+/// peer killed with SIGKILL leaves its shared memory behind).
+pub fn create_node(name: &str) -> Result<(Node<ipc::Service>, u64), IpcError> {
+    let node_error = |e: &dyn std::fmt::Debug| IpcError::Node {
+        name: name.to_owned(),
+        message: format!("{e:?}"),
+    };
+    let node_name = NodeName::new(name).map_err(|e| node_error(&e))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .create::<ipc::Service>()
+        .map_err(|e| node_error(&e))?;
+    let cleaned = node.try_cleanup_dead_nodes().cleanups;
+    Ok((node, cleaned))
+}
+
+/// A publish-subscribe service of wire samples.
+pub fn sample_service(
+    node: &Node<ipc::Service>,
+    name: &str,
+    buffer: usize,
+) -> Result<PubSubFactory<ipc::Service, Sample, ()>, IpcError> {
+    let service_name = ServiceName::new(name).map_err(|e| service_error(name, e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<Sample>()
+        .subscriber_max_buffer_size(buffer)
+        .history_size(0)
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| service_error(name, e))
+}
+
+/// The event service paired with a sample service (same name, event pattern):
+/// publishers notify after each send so that event-driven receivers wake.
+pub fn event_service(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+    let service_name = ServiceName::new(name).map_err(|e| service_error(name, e))?;
+    node.service_builder(&service_name)
+        .event()
+        .max_notifiers(MAX_PUBLISHERS)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| service_error(name, e))
+}
+
+/// The statistics service.
+pub fn stats_service(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<PubSubFactory<ipc::Service, StatsMessage, ()>, IpcError> {
+    let service_name = ServiceName::new(name).map_err(|e| service_error(name, e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<StatsMessage>()
+        .subscriber_max_buffer_size(16)
+        .history_size(1)
+        .max_publishers(2)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| service_error(name, e))
+}
+
+/// The sending half of a sample stream: a publisher and its notifier.
+#[derive(Debug)]
+pub struct SampleSender {
+    name: String,
+    publisher: Publisher<ipc::Service, Sample, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl SampleSender {
+    /// Opens (or creates) `name` for sending.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        name: &str,
+        buffer: usize,
+    ) -> Result<SampleSender, IpcError> {
+        let publisher = sample_service(node, name, buffer)?
+            .publisher_builder()
+            .max_loaned_samples(4)
+            .create()
+            .map_err(|e| service_error(name, e))?;
+        let notifier = event_service(node, name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| service_error(name, e))?;
+        Ok(SampleSender {
+            name: name.to_owned(),
+            publisher,
+            notifier,
+        })
+    }
+
+    /// Sends a copy of `sample` through a loaned shared-memory slot (zero-copy
+    /// to every subscriber) and wakes event-driven receivers.
+    pub fn send(&self, sample: &Sample) -> Result<(), IpcError> {
+        let transfer = |e: &dyn std::fmt::Debug| IpcError::Transfer {
+            service: self.name.clone(),
+            message: format!("{e:?}"),
+        };
+        let slot = self.publisher.loan_uninit().map_err(|e| transfer(&e))?;
+        slot.write_payload(*sample)
+            .send()
+            .map_err(|e| transfer(&e))?;
+        self.notifier.notify().map_err(|e| transfer(&e))?;
+        Ok(())
+    }
+
+    /// Subscribers currently connected.
+    pub fn subscribers(&self, node: &Node<ipc::Service>, buffer: usize) -> usize {
+        sample_service(node, &self.name, buffer)
+            .map(|s| s.dynamic_config().number_of_subscribers())
+            .unwrap_or(0)
+    }
+
+    /// The service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// The receiving half of a sample stream: a subscriber and, for event-driven
+/// waiting, a listener.
+#[derive(Debug)]
+pub struct SampleReceiver {
+    name: String,
+    subscriber: Subscriber<ipc::Service, Sample, ()>,
+    listener: Listener<ipc::Service>,
+}
+
+impl SampleReceiver {
+    /// Opens (or creates) `name` for receiving.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        name: &str,
+        buffer: usize,
+    ) -> Result<SampleReceiver, IpcError> {
+        let subscriber = sample_service(node, name, buffer)?
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| service_error(name, e))?;
+        let listener = event_service(node, name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| service_error(name, e))?;
+        Ok(SampleReceiver {
+            name: name.to_owned(),
+            subscriber,
+            listener,
+        })
+    }
+
+    /// The next queued sample, copied out of shared memory.
+    pub fn receive(&self) -> Result<Option<Sample>, IpcError> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(IpcError::Transfer {
+                service: self.name.clone(),
+                message: format!("{e:?}"),
+            }),
+        }
+    }
+
+    /// Drains pending event notifications (their content is irrelevant: the
+    /// subscriber queue is the source of truth).
+    pub fn drain_events(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+
+    /// The listener, to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Publishers currently connected.
+    pub fn publishers(&self, node: &Node<ipc::Service>, buffer: usize) -> usize {
+        sample_service(node, &self.name, buffer)
+            .map(|s| s.dynamic_config().number_of_publishers())
+            .unwrap_or(0)
+    }
+
+    /// The service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}

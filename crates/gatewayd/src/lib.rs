@@ -1,0 +1,103 @@
+//! tactile-gatewayd: the edge gateway that keeps haptic teleoperation usable
+//! when samples are late or lost.
+//!
+//! Two streams pass through the gateway over iceoryx2 publish-subscribe, each
+//! at one sample per period `T` (1 ms): operator → robot (commands) and
+//! robot → operator (force feedback). For every direction the gateway
+//! expects sequence `s` by the deadline
+//!
+//! ```text
+//! d(s) = a + (s − s₀)·T + slack,    a = min over recent arrivals of (t_arrival(k) − (k − s₀)·T)
+//! ```
+//!
+//! and publishes, strictly in sequence order and exactly once per sequence
+//! number, either the real sample or, when `d(s)` passes, a prediction
+//! flagged `PREDICTED` (with the predictor's id and variance). A true sample
+//! that arrives after its substitute is not forwarded (unless configured);
+//! it corrects the predictor's history and scores the substitute
+//! (`acc_range`: `|ŷ − y| ≤ 0.1·range`, `acc_rel`, RMSE, coverage, NLPD).
+//! Duplicates are dropped, overtaking samples wait in a bounded reorder
+//! buffer, malformed samples are rejected by reason and treated as missing.
+//! After `N` consecutive substitutions, or when the predicted variance
+//! exceeds a bound, the safety hold keeps the position, zeroes the velocity
+//! and ramps the force linearly to zero (`HELD`, `DECAYED`); every output is
+//! clamped to the configured limits.
+//!
+//! The per-direction logic ([`Direction`]) never reads a clock, so it can be
+//! driven deterministically:
+//!
+//! ```
+//! use tactile_gatewayd::{Direction, DirectionEvent, DirectionParams, DirectionSink};
+//! use tactile_gatewayd::interim::{Extrapolator, Sample, SampleFlags, Schema, Side};
+//!
+//! #[derive(Default)]
+//! struct Out(Vec<Sample>);
+//! impl DirectionSink for Out {
+//!     fn publish(&mut self, s: &Sample) { self.0.push(*s) }
+//!     fn record_input(&mut self, _: u64, _: &Sample) {}
+//!     fn record_output(&mut self, _: u64, _: &Sample) {}
+//!     fn event(&mut self, _: u64, _: DirectionEvent) {}
+//! }
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let schema = Schema::paper_default(Side::Operator);
+//! let n = schema.len();
+//! let params = DirectionParams {
+//!     period_ns: 1_000_000, slack_ns: 500_000, stream_timeout_ns: 100_000_000,
+//!     reorder_capacity: 8, score_window: 64, forward_late: false, resync_gap: 1000,
+//!     anchor_window: 1000, max_predictions: 50, variance_limit: 1.0, force_ramp_ns: 50_000_000,
+//!     output_limit: schema.channels.iter().map(|c| c.limit).collect(),
+//!     accuracy_range: vec![1.0; n], schema,
+//! };
+//! let mut dir = Direction::new(params, Box::new(Extrapolator::new(n, false)));
+//! let mut out = Out::default();
+//! let values = vec![0.1; n];
+//! let first = Sample::real(Side::Operator, 0, 0, &values).ok_or("too many channels")?;
+//! dir.on_sample(0, &first, &mut out);
+//! dir.poll(1_600_000, &mut out); // sequence 1 missed its deadline at 1.5 ms
+//! assert_eq!(out.0.len(), 2);
+//! assert_eq!(out.0[1].sequence, 1);
+//! assert!(out.0[1].flags & SampleFlags::PREDICTED != 0);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! The binary `gatewayd` wires two directions to iceoryx2 ([`Gateway`]),
+//! records every session to MCAP ([`Recording`]), publishes statistics on an
+//! iceoryx2 service and as Prometheus text ([`StatsSnapshot`]); the binary
+//! `peer` plays the operator or the robot ([`run_peer`]).
+
+#![deny(missing_docs)]
+
+mod clock;
+mod config;
+mod direction;
+mod gateway;
+pub mod interim;
+mod ipc;
+mod metrics;
+mod peer;
+mod predictors;
+mod record;
+mod score;
+
+pub use clock::{DeadlineTimer, monotonic_ns, wall_ns};
+pub use config::{
+    Config, ConfigError, DemoConfig, DirectionConfig, MetricsConfig, PredictorChoice,
+    PredictorPlan, RecordingConfig, Services, WaitStrategy,
+};
+pub use direction::{
+    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, SafetyReason,
+};
+pub use gateway::{Control, ExitReason, Gateway, GatewayError, Summary};
+pub use ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
+pub use metrics::{
+    ChannelStats, DirectionStats, DirectionStatsWire, PrometheusEndpoint, StatsMessage,
+    StatsSnapshot,
+};
+pub use peer::{PeerError, PeerOptions, PeerReport, run_peer};
+pub use predictors::{BuildError, build};
+pub use record::{
+    RecordError, Recording, SAMPLE_BYTES, SampleTopic, sample_bytes, sample_from_bytes,
+};
+pub use score::{ChannelScore, OnlineScore};

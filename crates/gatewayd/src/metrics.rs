@@ -1,0 +1,520 @@
+use std::fmt::Write as _;
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpListener};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::direction::Direction;
+use crate::interim::{MAX_CHANNELS, RejectReason};
+
+/// Counters of one direction as published on the stats service.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("tactile.DirectionStats.v1")]
+pub struct DirectionStatsWire {
+    /// Side code of the stream.
+    pub side: u32,
+    /// 1 while a stream is tracked.
+    pub active: u32,
+    /// See [`DirectionStats`].
+    pub received: u64,
+    /// See [`DirectionStats`].
+    pub on_time: u64,
+    /// See [`DirectionStats`].
+    pub late: u64,
+    /// See [`DirectionStats`].
+    pub late_scored: u64,
+    /// See [`DirectionStats`].
+    pub lost: u64,
+    /// See [`DirectionStats`].
+    pub substituted: u64,
+    /// See [`DirectionStats`].
+    pub held: u64,
+    /// See [`DirectionStats`].
+    pub forwarded: u64,
+    /// See [`DirectionStats`].
+    pub duplicates: u64,
+    /// Malformed by reason code.
+    pub malformed: [u64; 8],
+    /// See [`DirectionStats`].
+    pub residence_p50_ns: u64,
+    /// See [`DirectionStats`].
+    pub residence_p99_ns: u64,
+    /// See [`DirectionStats`].
+    pub substitution_delay_p50_ns: u64,
+    /// See [`DirectionStats`].
+    pub substitution_delay_p99_ns: u64,
+    /// Channels in use.
+    pub channel_count: u32,
+    /// Padding.
+    pub reserved: u32,
+    /// Scored substitutions per channel.
+    pub scored: [u64; MAX_CHANNELS],
+    /// Online `acc_range` per channel (NaN before the first score).
+    pub acc_range: [f64; MAX_CHANNELS],
+    /// Online RMSE per channel (NaN before the first score).
+    pub rmse: [f64; MAX_CHANNELS],
+}
+
+/// The message of the iceoryx2 stats service.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("tactile.GatewayStats.v1")]
+pub struct StatsMessage {
+    /// Nanoseconds since the gateway started.
+    pub uptime_ns: u64,
+    /// Operator → robot, then robot → operator.
+    pub directions: [DirectionStatsWire; 2],
+}
+
+/// Scores of one channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelStats {
+    /// Channel name.
+    pub name: String,
+    /// Scored substitutions.
+    pub scored: u64,
+    /// Online `acc_range`.
+    pub acc_range: Option<f64>,
+    /// Online `acc_rel`.
+    pub acc_rel: Option<f64>,
+    /// Online RMSE.
+    pub rmse: Option<f64>,
+    /// Coverage of the 95 % interval.
+    pub coverage95: Option<f64>,
+    /// Mean NLPD.
+    pub nlpd: Option<f64>,
+    /// Scored within range (the numerator of `acc_range`).
+    pub hits_range: u64,
+}
+
+/// A snapshot of one direction's metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DirectionStats {
+    /// `operator` or `robot`: whose samples.
+    pub side: String,
+    /// Whether a stream is tracked.
+    pub active: bool,
+    /// The leading predictor.
+    pub predictor: String,
+    /// Samples received (valid or not).
+    pub received: u64,
+    /// Valid samples before their deadline.
+    pub on_time: u64,
+    /// Valid samples after their deadline.
+    pub late: u64,
+    /// Late samples whose substitute was scored.
+    pub late_scored: u64,
+    /// Substitutes whose truth never arrived.
+    pub lost: u64,
+    /// Substitutes published.
+    pub substituted: u64,
+    /// Of those, by the safety hold.
+    pub held: u64,
+    /// Real samples published.
+    pub forwarded: u64,
+    /// Duplicates dropped.
+    pub duplicates: u64,
+    /// Outputs clamped.
+    pub clamped: u64,
+    /// Failed predictor calls.
+    pub predictor_errors: u64,
+    /// Sessions started.
+    pub sessions: u64,
+    /// Malformed samples by reason label.
+    pub malformed: Vec<(String, u64)>,
+    /// Real sample residence in the gateway, p50, ns.
+    pub residence_p50_ns: u64,
+    /// Real sample residence, p99, ns.
+    pub residence_p99_ns: u64,
+    /// Real sample residence, max, ns.
+    pub residence_max_ns: u64,
+    /// In-order real sample, subscriber to published, p50, ns.
+    pub forward_p50_ns: u64,
+    /// In-order real sample, subscriber to published, p99, ns.
+    pub forward_p99_ns: u64,
+    /// Missed deadline to substitute published, p50, ns.
+    pub substitution_delay_p50_ns: u64,
+    /// Missed deadline to substitute published, p99, ns.
+    pub substitution_delay_p99_ns: u64,
+    /// Missed deadline to substitute published, max, ns.
+    pub substitution_delay_max_ns: u64,
+    /// Mean online `acc_range` over scored channels.
+    pub mean_acc_range: Option<f64>,
+    /// Per-channel scores.
+    pub channels: Vec<ChannelStats>,
+}
+
+/// A snapshot of the whole gateway.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StatsSnapshot {
+    /// Nanoseconds since start.
+    pub uptime_ns: u64,
+    /// Operator → robot, then robot → operator.
+    pub directions: Vec<DirectionStats>,
+}
+
+impl DirectionStats {
+    /// Reads a direction's metrics.
+    pub fn of(d: &Direction) -> DirectionStats {
+        let m = d.metrics();
+        let schema = &d.params().schema;
+        let channels = d
+            .score()
+            .channels()
+            .iter()
+            .zip(&schema.channels)
+            .map(|(s, c)| ChannelStats {
+                name: c.name.clone(),
+                scored: s.count,
+                acc_range: s.acc_range(),
+                acc_rel: s.acc_rel(),
+                rmse: s.rmse(),
+                coverage95: s.coverage95(),
+                nlpd: s.nlpd(),
+                hits_range: s.hits_range,
+            })
+            .collect();
+        DirectionStats {
+            side: d.side().name().to_owned(),
+            active: d.is_active(),
+            predictor: d.predictor_id().label().to_owned(),
+            received: m.received,
+            on_time: m.on_time,
+            late: m.late,
+            late_scored: m.late_scored,
+            lost: m.lost(),
+            substituted: m.substituted,
+            held: m.held,
+            forwarded: m.forwarded,
+            duplicates: m.duplicates,
+            clamped: m.clamped,
+            predictor_errors: m.predictor_errors,
+            sessions: m.sessions,
+            malformed: RejectReason::ALL
+                .iter()
+                .map(|r| (r.label().to_owned(), m.malformed[usize::from(r.code())]))
+                .collect(),
+            residence_p50_ns: m.residence_ns.value_at_quantile(0.5),
+            residence_p99_ns: m.residence_ns.value_at_quantile(0.99),
+            residence_max_ns: m.residence_ns.max(),
+            forward_p50_ns: m.forward_ns.value_at_quantile(0.5),
+            forward_p99_ns: m.forward_ns.value_at_quantile(0.99),
+            substitution_delay_p50_ns: m.substitution_delay_ns.value_at_quantile(0.5),
+            substitution_delay_p99_ns: m.substitution_delay_ns.value_at_quantile(0.99),
+            substitution_delay_max_ns: m.substitution_delay_ns.max(),
+            mean_acc_range: d.score().mean_acc_range(),
+            channels,
+        }
+    }
+
+    /// Malformed samples, all reasons.
+    pub fn malformed_total(&self) -> u64 {
+        self.malformed.iter().map(|(_, n)| n).sum()
+    }
+
+    fn wire(&self, d: &Direction) -> DirectionStatsWire {
+        let mut w = DirectionStatsWire {
+            side: u32::from(d.side().as_u8()),
+            active: u32::from(self.active),
+            received: self.received,
+            on_time: self.on_time,
+            late: self.late,
+            late_scored: self.late_scored,
+            lost: self.lost,
+            substituted: self.substituted,
+            held: self.held,
+            forwarded: self.forwarded,
+            duplicates: self.duplicates,
+            malformed: d.metrics().malformed,
+            residence_p50_ns: self.residence_p50_ns,
+            residence_p99_ns: self.residence_p99_ns,
+            substitution_delay_p50_ns: self.substitution_delay_p50_ns,
+            substitution_delay_p99_ns: self.substitution_delay_p99_ns,
+            channel_count: self.channels.len() as u32,
+            reserved: 0,
+            scored: [0; MAX_CHANNELS],
+            acc_range: [f64::NAN; MAX_CHANNELS],
+            rmse: [f64::NAN; MAX_CHANNELS],
+        };
+        for (i, c) in self.channels.iter().enumerate().take(MAX_CHANNELS) {
+            w.scored[i] = c.scored;
+            w.acc_range[i] = c.acc_range.unwrap_or(f64::NAN);
+            w.rmse[i] = c.rmse.unwrap_or(f64::NAN);
+        }
+        w
+    }
+
+    /// The one-line log summary.
+    pub fn summary_line(&self) -> String {
+        let pct = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{:.1}%", 100.0 * v));
+        format!(
+            "{side}: rx {rx} on-time {ot} late {late} substituted {sub} (held {held}) lost {lost} dup {dup} malformed {mal} \
+             | acc_range {acc} ({scored} scored) | forward p50 {fp50:.1}us p99 {fp99:.1}us | reorder wait p99 {rp99:.1}us | substitution p50 {sp50:.1}us p99 {sp99:.1}us | {pred}",
+            side = self.side,
+            rx = self.received,
+            ot = self.on_time,
+            late = self.late,
+            sub = self.substituted,
+            held = self.held,
+            lost = self.lost,
+            dup = self.duplicates,
+            mal = self.malformed_total(),
+            acc = pct(self.mean_acc_range),
+            scored = self.late_scored,
+            fp50 = self.forward_p50_ns as f64 / 1e3,
+            fp99 = self.forward_p99_ns as f64 / 1e3,
+            sp50 = self.substitution_delay_p50_ns as f64 / 1e3,
+            rp99 = self.residence_p99_ns as f64 / 1e3,
+            sp99 = self.substitution_delay_p99_ns as f64 / 1e3,
+            pred = self.predictor,
+        )
+    }
+}
+
+impl StatsSnapshot {
+    /// Reads both directions.
+    pub fn of(uptime_ns: u64, directions: &[Direction; 2]) -> StatsSnapshot {
+        StatsSnapshot {
+            uptime_ns,
+            directions: directions.iter().map(DirectionStats::of).collect(),
+        }
+    }
+
+    /// The stats service message.
+    pub fn wire(&self, directions: &[Direction; 2]) -> StatsMessage {
+        StatsMessage {
+            uptime_ns: self.uptime_ns,
+            directions: [
+                self.directions[0].wire(&directions[0]),
+                self.directions[1].wire(&directions[1]),
+            ],
+        }
+    }
+
+    /// Prometheus text exposition format, version 0.0.4.
+    pub fn prometheus(&self) -> String {
+        let mut out = String::new();
+        let counters: [(&str, &str, fn(&DirectionStats) -> u64); 11] = [
+            ("received", "Samples received, valid or not", |d| d.received),
+            (
+                "on_time",
+                "Valid samples that arrived before their deadline",
+                |d| d.on_time,
+            ),
+            (
+                "late",
+                "Valid samples that arrived after their deadline",
+                |d| d.late,
+            ),
+            (
+                "late_scored",
+                "Late samples whose substitute was scored",
+                |d| d.late_scored,
+            ),
+            ("lost", "Substitutes whose true sample never arrived", |d| {
+                d.lost
+            }),
+            ("substituted", "Substituted samples published", |d| {
+                d.substituted
+            }),
+            ("held", "Substitutes produced by the safety hold", |d| {
+                d.held
+            }),
+            ("forwarded", "Real samples published", |d| d.forwarded),
+            ("duplicates", "Duplicate samples dropped", |d| d.duplicates),
+            (
+                "clamped",
+                "Output values clamped to the configured limit",
+                |d| d.clamped,
+            ),
+            ("predictor_errors", "Failed predictor calls", |d| {
+                d.predictor_errors
+            }),
+        ];
+        for (name, help, get) in counters {
+            let _ = writeln!(out, "# HELP tactile_{name}_total {help}.");
+            let _ = writeln!(out, "# TYPE tactile_{name}_total counter");
+            for d in &self.directions {
+                let _ = writeln!(
+                    out,
+                    "tactile_{name}_total{{side=\"{}\"}} {}",
+                    d.side,
+                    get(d)
+                );
+            }
+        }
+        let _ = writeln!(
+            out,
+            "# HELP tactile_malformed_total Malformed samples rejected, by reason."
+        );
+        let _ = writeln!(out, "# TYPE tactile_malformed_total counter");
+        for d in &self.directions {
+            for (reason, n) in &d.malformed {
+                let _ = writeln!(
+                    out,
+                    "tactile_malformed_total{{side=\"{}\",reason=\"{reason}\"}} {n}",
+                    d.side
+                );
+            }
+        }
+        let gauges: [(&str, &str, fn(&DirectionStats) -> (u64, u64)); 3] = [
+            (
+                "residence_seconds",
+                "Real sample arrival to publication, reorder wait included",
+                |d| (d.residence_p50_ns, d.residence_p99_ns),
+            ),
+            (
+                "forward_seconds",
+                "In-order real sample, subscriber to published",
+                |d| (d.forward_p50_ns, d.forward_p99_ns),
+            ),
+            (
+                "substitution_delay_seconds",
+                "Missed deadline to substitute published",
+                |d| (d.substitution_delay_p50_ns, d.substitution_delay_p99_ns),
+            ),
+        ];
+        for (name, help, get) in gauges {
+            let _ = writeln!(out, "# HELP tactile_{name} {help}.");
+            let _ = writeln!(out, "# TYPE tactile_{name} gauge");
+            for d in &self.directions {
+                let (p50, p99) = get(d);
+                let _ = writeln!(
+                    out,
+                    "tactile_{name}{{side=\"{}\",quantile=\"0.5\"}} {:e}",
+                    d.side,
+                    p50 as f64 * 1e-9
+                );
+                let _ = writeln!(
+                    out,
+                    "tactile_{name}{{side=\"{}\",quantile=\"0.99\"}} {:e}",
+                    d.side,
+                    p99 as f64 * 1e-9
+                );
+            }
+        }
+        let _ = writeln!(
+            out,
+            "# HELP tactile_online_acc_range Online acc_range of scored substitutions."
+        );
+        let _ = writeln!(out, "# TYPE tactile_online_acc_range gauge");
+        for d in &self.directions {
+            for c in &d.channels {
+                if let Some(v) = c.acc_range {
+                    let _ = writeln!(
+                        out,
+                        "tactile_online_acc_range{{side=\"{}\",channel=\"{}\"}} {v}",
+                        d.side, c.name
+                    );
+                }
+            }
+        }
+        let _ = writeln!(
+            out,
+            "# HELP tactile_online_rmse Online RMSE of scored substitutions."
+        );
+        let _ = writeln!(out, "# TYPE tactile_online_rmse gauge");
+        for d in &self.directions {
+            for c in &d.channels {
+                if let Some(v) = c.rmse {
+                    let _ = writeln!(
+                        out,
+                        "tactile_online_rmse{{side=\"{}\",channel=\"{}\"}} {v}",
+                        d.side, c.name
+                    );
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Serves the latest Prometheus text on a loopback address.
+///
+/// Written on `std::net` rather than an HTTP crate: the endpoint answers one
+/// fixed document to `GET /metrics` and must not pull an async runtime into a
+/// latency-critical daemon; a blocking accept loop on its own thread is all
+/// it needs.
+#[derive(Debug)]
+pub struct PrometheusEndpoint {
+    text: Arc<Mutex<String>>,
+    stop: Arc<AtomicBool>,
+    addr: SocketAddr,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl PrometheusEndpoint {
+    /// Binds `addr` and starts serving.
+    pub fn start(addr: SocketAddr) -> std::io::Result<PrometheusEndpoint> {
+        let listener = TcpListener::bind(addr)?;
+        let addr = listener.local_addr()?;
+        listener.set_nonblocking(true)?;
+        let text = Arc::new(Mutex::new(String::new()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (t, s) = (text.clone(), stop.clone());
+        let thread = std::thread::Builder::new()
+            .name("prometheus".into())
+            .spawn(move || serve(&listener, &t, &s))?;
+        Ok(PrometheusEndpoint {
+            text,
+            stop,
+            addr,
+            thread: Some(thread),
+        })
+    }
+
+    /// The bound address.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Replaces the served document.
+    pub fn update(&self, text: String) {
+        if let Ok(mut t) = self.text.lock() {
+            *t = text;
+        }
+    }
+}
+
+impl Drop for PrometheusEndpoint {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn serve(listener: &TcpListener, text: &Mutex<String>, stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) {
+        match listener.accept() {
+            Ok((mut stream, _)) => {
+                let _ = stream.set_nonblocking(false);
+                let _ = stream.set_read_timeout(Some(Duration::from_millis(500)));
+                let mut request = [0u8; 2048];
+                let n = stream.read(&mut request).unwrap_or(0);
+                let head = String::from_utf8_lossy(&request[..n]);
+                let response = if head.starts_with("GET /metrics ") || head.starts_with("GET / ") {
+                    let body = text.lock().map(|t| t.clone()).unwrap_or_default();
+                    format!(
+                        "HTTP/1.1 200 OK\r\nContent-Type: text/plain; version=0.0.4\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+                        body.len()
+                    )
+                } else {
+                    "HTTP/1.1 404 Not Found\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+                        .to_owned()
+                };
+                let _ = stream.write_all(response.as_bytes());
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
