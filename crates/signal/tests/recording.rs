@@ -1,0 +1,242 @@
+use std::path::Path;
+use std::process::Command;
+
+use tactile_signal::{
+    PredictorId, Recorder, RecorderOptions, RecordingCompression, RotatingRecorder, RotationPolicy,
+    SAMPLE_ENCODING, Sample, SampleFlags, SampleTopic, Schema, Side, read_recording,
+};
+
+fn sample(side: Side, seq: u64) -> Sample {
+    let values: Vec<f64> = (0..9)
+        .map(|c| (seq as f64 * 0.001 + c as f64).sin())
+        .collect();
+    Sample::real(side, seq, 1_000_000 * seq + 17, &values).unwrap()
+}
+
+/// One second at 1 kHz: both sides in and out, every 7th output predicted,
+/// an event per 100 ms and stats per 250 ms.
+fn record(path: &Path, options: &RecorderOptions, finish: bool) {
+    let mut rec = Recorder::create(path, options).unwrap();
+    for seq in 0..1000u64 {
+        let now = 5_000_000_000 + seq * 1_000_000;
+        for side in Side::ALL {
+            let s = sample(side, seq);
+            rec.write_sample(SampleTopic::new(side, true), now + 300_000, &s)
+                .unwrap();
+            let out = if seq % 7 == 0 {
+                Sample::predicted(
+                    side,
+                    seq,
+                    s.source_time_ns,
+                    PredictorId::Gp,
+                    s.values(),
+                    &[0.01; 9],
+                )
+                .unwrap()
+            } else {
+                s
+            };
+            rec.write_sample(SampleTopic::new(side, false), now + 500_000, &out)
+                .unwrap();
+        }
+        if seq % 100 == 0 {
+            rec.write_event(now, &serde_json::json!({"kind": "tick", "seq": seq}))
+                .unwrap();
+        }
+        if seq % 250 == 0 {
+            rec.write_stats(now, &serde_json::json!({"published": seq * 2}))
+                .unwrap();
+        }
+    }
+    if finish {
+        rec.finish().unwrap();
+    } else {
+        rec.flush().unwrap();
+        // Dropped without finish: no summary or footer, as after a crash.
+        std::mem::forget(rec);
+    }
+}
+
+#[test]
+fn a_recording_round_trips_every_topic_for_each_compression() {
+    let dir = tempfile::tempdir().unwrap();
+    for compression in [
+        RecordingCompression::None,
+        RecordingCompression::Zstd,
+        RecordingCompression::Lz4,
+    ] {
+        let path = dir.path().join(format!("{compression:?}.mcap"));
+        let options = RecorderOptions {
+            compression,
+            chunk_size: 64 * 1024,
+            ..RecorderOptions::default()
+        };
+        record(&path, &options, true);
+        let rec = read_recording(&path).unwrap();
+        assert!(rec.complete);
+        for topic in SampleTopic::ALL {
+            let samples = rec.samples(topic);
+            assert_eq!(samples.len(), 1000, "{topic:?}");
+            for (seq, r) in samples.iter().enumerate() {
+                let expected = sample(topic.side(), seq as u64);
+                assert_eq!(r.value.values(), expected.values());
+                assert_eq!(r.publish_time_ns, expected.source_time_ns);
+            }
+        }
+        let out = rec.samples(SampleTopic::RobotOut);
+        assert!(
+            out[14]
+                .value
+                .sample_flags()
+                .contains(SampleFlags::PREDICTED)
+        );
+        assert_eq!(out[14].value.predictor_id(), Some(PredictorId::Gp));
+        assert_eq!(out[15].value, sample(Side::Robot, 15));
+        assert_eq!(rec.events.len(), 10);
+        assert_eq!(rec.events[3].value["seq"], 300);
+        assert_eq!(rec.stats.len(), 4);
+        assert!(rec.other_topics.is_empty());
+
+        let trace = rec
+            .trace(
+                SampleTopic::OperatorIn,
+                &Schema::paper_default(Side::Operator),
+                1000.0,
+            )
+            .unwrap();
+        assert_eq!(trace.len(), 1000);
+        assert_eq!(trace.row(999), sample(Side::Operator, 999).values());
+    }
+}
+
+#[test]
+fn a_recording_cut_off_by_a_crash_keeps_everything_up_to_the_last_flush() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("crash.mcap");
+    let options = RecorderOptions {
+        compression: RecordingCompression::Zstd,
+        // Large chunks: only the time-based flush (every 100 ms of log time)
+        // and the final explicit flush close them.
+        chunk_size: 64 << 20,
+        flush_interval_ns: 100_000_000,
+    };
+    record(&path, &options, false);
+    let rec = read_recording(&path).unwrap();
+    assert!(!rec.complete);
+    assert_eq!(rec.samples(SampleTopic::OperatorOut).len(), 1000);
+
+    // Chop the file mid-chunk: what precedes the last whole flush survives.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let rec = read_recording(&cut).unwrap();
+    assert!(!rec.complete);
+    let n = rec.samples(SampleTopic::RobotIn).len();
+    assert!((500..1000).contains(&n), "{n}");
+    // Losing at most one flush interval (100 samples) beyond the cut's share.
+    let last = rec.samples(SampleTopic::RobotIn).last().unwrap();
+    assert_eq!(last.value.sequence as usize, n - 1);
+}
+
+#[test]
+fn a_rotating_recorder_starts_new_files_by_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let policy = RotationPolicy {
+        max_bytes: Some(100 * 1024),
+        max_duration_ns: None,
+    };
+    let mut rec =
+        RotatingRecorder::new(dir.path(), "gw", RecorderOptions::default(), policy).unwrap();
+    for seq in 0..1000u64 {
+        rec.write_sample(
+            SampleTopic::OperatorIn,
+            seq * 1_000_000,
+            &sample(Side::Operator, seq),
+        )
+        .unwrap();
+    }
+    let files = rec.finish().unwrap();
+    // 1000 × (288 + 31) bytes ≈ 312 KiB → 4 files of ≥ 100 KiB, the last partial.
+    assert_eq!(files.len(), 4, "{files:?}");
+    let mut seqs = Vec::new();
+    for f in &files {
+        let r = read_recording(f).unwrap();
+        assert!(r.complete);
+        seqs.extend(
+            r.samples(SampleTopic::OperatorIn)
+                .iter()
+                .map(|s| s.value.sequence),
+        );
+    }
+    assert_eq!(seqs, (0..1000).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_missing_recording_names_the_file() {
+    let err = read_recording("/nonexistent/x.mcap").unwrap_err();
+    assert!(err.to_string().contains("/nonexistent/x.mcap"));
+}
+
+/// The Python `mcap` reader (the analysis side) opens our files and decodes
+/// the samples with the documented struct layout.
+#[test]
+fn the_python_mcap_reader_decodes_our_recordings() {
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
+    let has_mcap = python.exists()
+        && Command::new(&python)
+            .args(["-c", "import mcap, zstandard"])
+            .status()
+            .is_ok_and(|s| s.success());
+    if !has_mcap {
+        if std::env::var("CI").as_deref() == Ok("true") {
+            panic!(
+                "{} with the mcap package is required when CI=true",
+                python.display()
+            );
+        }
+        eprintln!("skipping: no {} with the mcap package", python.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("py.mcap");
+    record(&path, &RecorderOptions::default(), true);
+    let script = format!(
+        r#"
+import json, struct, sys
+from mcap.reader import make_reader
+counts = {{}}
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f)
+    for schema, channel, message in reader.iter_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        if channel.topic == "/robot/out" and counts[channel.topic] == 15:
+            assert channel.message_encoding == "{SAMPLE_ENCODING}", channel.message_encoding
+            assert schema.name == "tactile.Sample.v1", schema.name
+            f = struct.unpack("<HBBII4xQQ16d16d", message.data)
+            version, side, predictor, flags, count, seq, t = f[:7]
+            assert (version, side, predictor, flags, count, seq) == (1, 1, 3, 2, 9, 14), f[:7]
+            assert abs(f[7 + 8] - __import__("math").sin(0.014 + 8)) < 1e-15
+            assert f[7 + 16] == 0.01
+        if channel.topic == "/events":
+            json.loads(message.data)
+print(json.dumps(counts, sort_keys=True))
+"#
+    );
+    let out = Command::new(&python)
+        .arg("-c")
+        .arg(script)
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let counts: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        counts,
+        serde_json::json!({"/events": 10, "/operator/in": 1000, "/operator/out": 1000,
+                           "/robot/in": 1000, "/robot/out": 1000, "/stats": 4})
+    );
+}
