@@ -82,3 +82,39 @@ def test_soft_ksg_tracks_the_exact_estimator():
     y = 0.8 * x + 0.6 * rng.normal(size=(300, 1))
     soft = float(soft_ksg_mi(torch.tensor(x), torch.tensor(y))[0])
     assert soft == pytest.approx(ksg_mi(x[:, 0], y[:, 0]), abs=0.1)
+
+
+def test_nn_scorer_trains_all_511_subset_models_in_one_pass():
+    pytest.importorskip("torch")
+    from tactile.sfv import score_subsets_nn
+
+    rec = simulate("tapping-max-stiffness-z", 4.0, seed=2)
+    table = score_subsets_nn(rec, "operator", epochs=2, max_windows=300, threads=1)
+    assert table.scores.shape == (512,) and np.isfinite(table.scores).all()
+    assert table.scores[511] > table.scores[0]
+    # A subset holding every position channel keeps the zero-order hold on them.
+    assert table.scores[0b000000111] > table.scores[0]
+
+
+def test_lefo_uses_both_sides_and_exports_a_loadable_bundle(tmp_path):
+    pytest.importorskip("torch")
+    from tactile.bundle import export_bundle, load_bundle
+    from tactile.data import paper_schema
+    from tactile.evaluate import EvalOptions, evaluate_recording
+    from tactile.lefo import train_lefo
+    from tactile.train import TrainConfig
+
+    rec = simulate("tapping-max-stiffness-z", 5.0, seed=3)
+    cfg = TrainConfig(architecture="fc", method="lefo", epochs=2, max_train_windows=600, progress=False,
+                      command="tactile train --method lefo")
+    trained = train_lefo(rec, "robot", cfg)
+    assert len(trained.input_names) == 18 and trained.input_names[0] == "robot.p_x"
+    assert trained.input_names[9] == "operator.p_x"
+    both = np.hstack([rec.sides["robot"].values, rec.sides["operator"].values])
+    export_bundle(trained, tmp_path / "b", np.stack([both[s : s + 10] for s in (0, 3000)]),
+                  paper_schema("robot"))
+    assert load_bundle(tmp_path / "b").meta["training"]["method"] == "lefo"
+    rows, _ = evaluate_recording(rec, EvalOptions(methods=["lefo", "zoh"], architectures=["fc"], seeds=1,
+                                                  epochs=2, max_train_windows=600))
+    lefo = [r for r in rows if r["method"] == "lefo"]
+    assert len(lefo) == 2 * 9 * 10 and all(np.isfinite(r["nrmse"]) for r in lefo)

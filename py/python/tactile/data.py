@@ -49,6 +49,16 @@ TASKS = (
     "tapping-max-stiffness-z",
 )
 
+_TITLES = {
+    "drag-max-stiffness-y": "Drag Max Stiffness Y",
+    "horizontal-movement-fast": "Horizontal Movement Fast",
+    "horizontal-movement-slow": "Horizontal Movement Slow",
+    "tap-and-hold-max-stiffness-z-fast": "Tap and Hold Max Stiffness Z Fast",
+    "tap-and-hold-max-stiffness-z-slow": "Tap and Hold Max Stiffness Z Slow",
+    "tapping-max-stiffness-y-z": "Tapping Max Stiffness Y-Z",
+    "tapping-max-stiffness-z": "Tapping Max Stiffness Z",
+}
+
 _KIND = {"p": ("position", "m", 10.0), "v": ("velocity", "m/s", 100.0), "f": ("force", "N", 100.0)}
 
 
@@ -106,6 +116,14 @@ def real_trace_path() -> Path:
 
 def _load_sdb(path: Path) -> Recording:
     """IoTactileSim ``sDB.txt``: ``time SF_x SF_y SF_z MV_x MV_y MV_z MP_x MP_y MP_z``."""
+    from tactile import native
+
+    if native._has("read_iotactilesim"):
+        try:
+            trace = native._core.read_iotactilesim(path)
+        except native._core.TactileError as e:
+            raise ValueError(f"{path}: {e}") from e
+        return Recording(path.stem, {"operator": SideTrace("operator", CHANNELS, trace.data)})
     try:
         with open(path, encoding="utf-8") as f:
             header = f.readline().split()
@@ -219,9 +237,9 @@ def simulate(task: str, seconds: float = 20.0, seed: int = 0) -> Recording:
     from tactile import native
 
     if native._has("simulate"):
-        op, rb = native._core.simulate(task, seconds, seed)
-        return Recording(task, {"operator": SideTrace("operator", CHANNELS, op),
-                                "robot": SideTrace("robot", CHANNELS, rb)})
+        sim = native._core.simulate(_TITLES[task], seconds, seed)
+        return Recording(task, {"operator": SideTrace("operator", CHANNELS, sim.operator.data),
+                                "robot": SideTrace("robot", CHANNELS, sim.robot.data)})
     return _interim_simulate(task, seconds, seed)
 
 

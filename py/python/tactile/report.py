@@ -110,7 +110,9 @@ def _agg(rows, keys, metric="acc_range"):
         per_seed[tuple(r[k] for k in keys) + (r["seed"],)].append(r[metric])
     by_key = defaultdict(list)
     for k, vals in per_seed.items():
-        by_key[k[:-1]].append(float(np.nanmean(vals)))
+        vals = np.asarray(vals)
+        finite = vals[~np.isnan(vals)]
+        by_key[k[:-1]].append(float(finite.mean()) if len(finite) else float("nan"))
     return {k: (float(np.mean(v)), float(np.std(v)), len(v)) for k, v in by_key.items()}
 
 
@@ -225,7 +227,7 @@ def render(src: Path, out: Path) -> None:
                 fig.savefig(out / f"sfv-{trace}-{side}.png", dpi=120)
                 plt.close(fig)
     if body:
-        _write_table(out / "sfv", header, body, "Shapley feature values (acc_range, validation split).")
+        _write_table(out / "sfv", header, body, "Shapley feature values (skill score on the validation split; see tactile.sfv).")
     if agree:
         _write_table(out / "sfv-agreement", ["Trace", "Side", "Jaccard", "Spearman ρ", "both select"],
                      agree, "Agreement of the GP and NN subset scorers.")

@@ -1,9 +1,15 @@
 """Shapley feature values (SFV): score every channel subset once, then value and select.
 
-Players are the M channels of one side. ``v(S)`` is the validation
-``acc_range`` (``tactile.evaluate``), averaged over all C output channels and
-horizons 1..H, of a predictor that sees the window of the channels in S and
-predicts all C channels; ``v(empty)`` predicts the training mean. Each of the
+Players are the M channels of one side. ``v(S)`` is a validation score of a
+predictor that sees the window of the channels in S and predicts all C
+channels over horizons 1..H; ``v(empty)`` predicts the training mean. The
+default score is the *skill*: the mean over output channels of
+``clip(1 - MSE_c(S) / MSE_c(empty), 0, 1)`` (explained variance, on [0, 1] like
+the paper's accuracy, so its threshold 0.1 keeps its meaning). ``acc_range``
+(``tactile.evaluate``) is the alternative; it counts a prediction within 10 %
+of the channel's range as right, which rates "predict the mean" as good on a
+channel that rests near its mean (force between contacts) and so undervalues
+that channel's own history. Each of the
 ``2^M`` subsets is scored exactly once (512 for M = 9, not the paper code's
 M 2^(M-1) 2 = 4,608 trainings); the Shapley values, their efficiency residual
 and the selection come from crates/sfv via :mod:`tactile.native`.
@@ -45,10 +51,28 @@ class SubsetTable:
     seconds: float
 
 
+METRICS = ("skill", "acc_range")
+
+
 def _acc_range(mean_n: np.ndarray, y_n: np.ndarray, std: np.ndarray, rng99: np.ndarray) -> np.ndarray:
     """acc_range per leading batch entry, averaged over (windows, H, C); normalised inputs."""
     err = np.abs(mean_n - y_n) * std
     return (err <= 0.1 * rng99).mean(axis=(-3, -2, -1))
+
+
+def _skill(mean_n: np.ndarray, y_n: np.ndarray) -> np.ndarray:
+    """Mean over channels of ``clip(1 - MSE_c / MSE_c(training mean), 0, 1)`` per batch entry."""
+    mse = ((mean_n - y_n) ** 2).mean(axis=(-3, -2))
+    base = (y_n**2).mean(axis=(-3, -2))
+    return np.clip(1.0 - mse / np.maximum(base, 1e-12), 0.0, 1.0).mean(-1)
+
+
+def _score(metric: str, mean_n, y_n, std, rng99):
+    if metric == "skill":
+        return _skill(mean_n, y_n)
+    if metric == "acc_range":
+        return _acc_range(mean_n, y_n, std, rng99)
+    raise ValueError(f"unknown SFV metric {metric!r}; expected one of {METRICS}")
 
 
 def _setup(rec: Recording, side: str, window: int, horizon: int, max_windows: int):
@@ -63,7 +87,7 @@ def _setup(rec: Recording, side: str, window: int, horizon: int, max_windows: in
 
 def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int = 10,
                      n_opt: int = 150, n_cond: int = 300, n_scale: int = 2000, seed: int = 0,
-                     progress: bool = False) -> SubsetTable:
+                     metric: str = "skill", progress: bool = False) -> SubsetTable:
     """v(S) for all subsets with the restricted-ARD GP scorer."""
     from tqdm.auto import tqdm
 
@@ -83,7 +107,7 @@ def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int =
     sx, sy = data.train_x[scale_idx], data.train_y[scale_idx]
     std = data.normaliser.std
     scores = np.empty(1 << c)
-    scores[0] = _acc_range(np.zeros_like(data.val_y), data.val_y, std, rng99)
+    scores[0] = _score(metric, np.zeros_like(data.val_y), data.val_y, std, rng99)
     for mask in tqdm(range(1, 1 << c), desc=f"sfv gp {side}", disable=not progress, leave=False):
         sel = [i for i in range(c) if mask >> i & 1]
         dims = np.arange(window * c).reshape(window, c)[:, sel].ravel()
@@ -92,14 +116,14 @@ def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int =
         gp.hyper = [hyper.restrict(dims)]
         gp.condition(data.train_x[cond][:, :, sel], data.train_y[cond])
         out = gp.predict(data.val_x[:, :, sel])
-        scores[mask] = _acc_range(out.mean, data.val_y, std, rng99)
+        scores[mask] = _score(metric, out.mean, data.val_y, std, rng99)
     return SubsetTable(list(data.channels), scores, "gp", time.perf_counter() - t0)
 
 
 def score_subsets_nn(rec: Recording, side: str, window: int = 10, horizon: int = 10,
                      epochs: int = 30, hidden: int = 32, batch: int = 128, lr: float = 3e-3,
                      max_windows: int = 4000, seed: int = 0, threads: int = 2,
-                     progress: bool = False) -> SubsetTable:
+                     metric: str = "skill", progress: bool = False) -> SubsetTable:
     """v(S) for all subsets from 2^M - 1 MLPs trained in one batched pass (JSD vs the GP oracle)."""
     import torch
     from tqdm.auto import tqdm
@@ -160,12 +184,12 @@ def score_subsets_nn(rec: Recording, side: str, window: int = 10, horizon: int =
         with torch.no_grad():
             m, lv = forward(vx)
             jsd = jsd_monte_carlo(vmu[None], vlv[None], m, lv, eps=val_eps).mean(dim=(1, 2, 3)).numpy()
-            acc = _acc_range(m.double().numpy(), data.val_y[None], std, rng99)
+            acc = _score(metric, m.double().numpy(), data.val_y[None], std, rng99)
         better = jsd < best_jsd
         best_jsd[better] = jsd[better]
         best_acc[better] = acc[better]
     scores = np.empty(1 << c)
-    scores[0] = _acc_range(np.zeros_like(data.val_y), data.val_y, std, rng99)
+    scores[0] = _score(metric, np.zeros_like(data.val_y), data.val_y, std, rng99)
     scores[1:] = best_acc
     return SubsetTable(list(data.channels), scores, "nn", time.perf_counter() - t0)
 

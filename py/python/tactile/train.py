@@ -162,6 +162,23 @@ def predict_normalised(model, x: np.ndarray, batch: int = 2048) -> tuple[np.ndar
     return np.concatenate(means), np.concatenate(vars_)
 
 
+_ORACLES: dict = {}
+
+
+def _oracle(data: Prepared, config: TrainConfig):
+    """The oracle and its labels; cached, since seeds and architectures share one oracle."""
+    key = (data.digest, tuple(data.inputs), config.window, config.horizon, config.oracle_n_opt,
+           config.oracle_n_cond, config.max_train_windows, len(data.train_x))
+    if key not in _ORACLES:
+        gp = WindowGp(data.inputs, len(data.channels), config.horizon)
+        gp.fit(data.train_x, data.train_y, n_opt=config.oracle_n_opt, n_cond=config.oracle_n_cond,
+               seed=0)
+        if len(_ORACLES) >= 8:
+            _ORACLES.pop(next(iter(_ORACLES)))
+        _ORACLES[key] = (gp, gp.predict(data.train_x), gp.predict(data.val_x))
+    return _ORACLES[key]
+
+
 def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> TrainedModel:
     """Train ``config.architecture`` on the GP oracle's posterior for one side of ``rec``."""
     from tqdm.auto import tqdm
@@ -172,11 +189,7 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> Train
     torch = _torch_setup(config.threads, config.seed)
     data = prepare(rec, side, inputs, config.window, config.horizon, config.max_train_windows)
     started = time.perf_counter()
-    gp = WindowGp(data.inputs, len(data.channels), config.horizon)
-    gp.fit(data.train_x, data.train_y, n_opt=config.oracle_n_opt, n_cond=config.oracle_n_cond,
-           seed=config.seed)
-    train_labels = gp.predict(data.train_x)
-    val_labels = gp.predict(data.val_x)
+    gp, train_labels, val_labels = _oracle(data, config)
     oracle_seconds = time.perf_counter() - started
 
     model = build_model(config.architecture, config.window, config.horizon, data.input_names,
