@@ -593,3 +593,53 @@ fn a_simulated_pair_survives_the_client_server_csv_round_trip() {
         }
     }
 }
+
+#[test]
+fn the_operator_trace_carries_physiological_tremor() {
+    let with = SimConfig::default();
+    let mut without = with;
+    without.hand.tremor_rms_m = 0.0;
+    // The script and the tremor draw from separate streams, so the same seed
+    // gives the same intent with and without tremor.
+    // In free air, so that no force feedback mixes into the difference.
+    let a = run(Task::HorizontalMovementSlow, &with, 12);
+    let b = run(Task::HorizontalMovementSlow, &without, 12);
+    assert_eq!(a.truth.intent, b.truth.intent);
+    let rate = with.rate_hz;
+    let spectrum = |x: &[f64], f: f64| {
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        let (mut re, mut im) = (0.0, 0.0);
+        for (i, v) in x.iter().enumerate() {
+            let phase = 2.0 * std::f64::consts::PI * f * i as f64 / rate;
+            re += (v - mean) * phase.cos();
+            im += (v - mean) * phase.sin();
+        }
+        re * re + im * im
+    };
+    let x = |s: &Simulation| -> Vec<f64> { (0..s.len()).map(|i| s.operator_row(i)[0]).collect() };
+    let difference: Vec<f64> = x(&a).iter().zip(x(&b)).map(|(p, q)| p - q).collect();
+    // Where the tremor adds power: the centroid of the difference's spectrum
+    // (a single periodogram's peak is too noisy) lies in the tremor band,
+    // widened by the resonator's half-bandwidth (1 Hz).
+    let freqs: Vec<f64> = (4..=60).map(|k| f64::from(k) * 0.5).collect();
+    let powers: Vec<f64> = freqs.iter().map(|&f| spectrum(&difference, f)).collect();
+    let centroid =
+        freqs.iter().zip(&powers).map(|(f, p)| f * p).sum::<f64>() / powers.iter().sum::<f64>();
+    assert!(
+        (with.hand.tremor_min_hz - 1.0..=with.hand.tremor_max_hz + 1.0).contains(&centroid),
+        "tremor centred at {centroid:.2} Hz"
+    );
+    // And the tremor dominates the band in the device's deviation from the
+    // intent (the raw position leaks the sweeps' low frequencies everywhere).
+    let band = |s: &Simulation| -> f64 {
+        let residual: Vec<f64> = x(s)
+            .iter()
+            .zip(&s.truth.intent)
+            .map(|(p, i)| p - i[0])
+            .collect();
+        (16..=24)
+            .map(|k| spectrum(&residual, f64::from(k) * 0.5))
+            .sum()
+    };
+    assert!(band(&a) > 10.0 * band(&b), "{} vs {}", band(&a), band(&b));
+}

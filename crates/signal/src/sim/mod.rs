@@ -274,7 +274,10 @@ pub fn simulate(
     let mut received_force = [0.0; 3];
     let mut previous_p = command.0;
     let mut v_est = [0.0; 3];
+    // Tremor samples at t_i and t_{i+1}; linear in between, so that the hand
+    // follows its velocity too and the tremor is not damped away.
     let mut xi = tremor.next(&mut tremor_rng);
+    let mut xi_next = tremor.next(&mut tremor_rng);
 
     let mut operator_rows = Vec::with_capacity(n * SIM_CHANNELS);
     let mut robot_rows = Vec::with_capacity(n * SIM_CHANNELS);
@@ -356,11 +359,17 @@ pub fn simulate(
             }
             let ts = t + k as f64 * dt;
             let (xd, vd) = script.at(ts);
-            let target = ([xd[0] + xi[0], xd[1] + xi[1], xd[2] + xi[2]], vd);
+            let w = k as f64 / substeps as f64;
+            let mut target = (xd, vd);
+            for a in 0..3 {
+                target.0[a] += xi[a] + w * (xi_next[a] - xi[a]);
+                target.1[a] += (xi_next[a] - xi[a]) / period;
+            }
             hand.step(target, render(received_force), dt);
             robot.step(&env, command, dt);
         }
-        xi = tremor.next(&mut tremor_rng);
+        xi = xi_next;
+        xi_next = tremor.next(&mut tremor_rng);
 
         let bad = |v: Vec3| v.iter().any(|c| !c.is_finite() || c.abs() > 1.0);
         if bad(robot.x) || bad(hand.x) {
