@@ -242,7 +242,9 @@ fn uniform_step(
             });
         }
     }
-    Ok(Some((times[times.len() - 1] - times[0]) / (times.len() - 1) as f64))
+    Ok(Some(
+        (times[times.len() - 1] - times[0]) / (times.len() - 1) as f64,
+    ))
 }
 
 /// Reads the IoTactileSim haptic log (`sDB.txt`): tab-separated, header
