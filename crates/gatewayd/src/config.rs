@@ -6,7 +6,7 @@ use std::time::Duration;
 use serde::Deserialize;
 
 use crate::direction::DirectionParams;
-use crate::interim::{ChannelKind, Schema, Side};
+use tactile_signal::{ChannelKind, Schema, Side};
 
 /// What went wrong loading a configuration. Every variant names the file and,
 /// where it applies, the dotted field path (`robot.safety.force-limit`).
@@ -696,13 +696,39 @@ impl Resolver<'_> {
         let field = |name: &str| format!("{key}.{name}");
         let schema = match raw.schema.as_str() {
             "paper-default" => Schema::paper_default(side),
-            other => {
-                return Err(self.invalid(
-                    &field("schema"),
-                    format!("unknown schema `{other}` (expected `paper-default`)"),
-                ));
+            "one-dof" => Schema::one_dof(side),
+            "six-dof" => Schema::six_dof(side),
+            file => {
+                let path = self.base.join(file);
+                let schema = Schema::from_toml_path(&path).map_err(|e| {
+                    self.invalid(
+                        &field("schema"),
+                        format!("`{file}` is neither paper-default, one-dof, six-dof nor a readable schema file: {e}"),
+                    )
+                })?;
+                if schema.side != side {
+                    return Err(self.invalid(
+                        &field("schema"),
+                        format!(
+                            "{} describes the {} side",
+                            path.display(),
+                            schema.side.name()
+                        ),
+                    ));
+                }
+                schema
             }
         };
+        if schema.len() > tactile_signal::MAX_CHANNELS {
+            return Err(self.invalid(
+                &field("schema"),
+                format!(
+                    "{} channels exceed the wire's {}",
+                    schema.len(),
+                    tactile_signal::MAX_CHANNELS
+                ),
+            ));
+        }
         let safety = &raw.safety;
         if safety.max_predictions == 0 {
             return Err(self.invalid(&field("safety.max-predictions"), "must be at least 1"));

@@ -1,9 +1,11 @@
 use hdrhistogram::Histogram;
 
-use crate::interim::{
-    ChannelKind, MAX_CHANNELS, Predictor, PredictorId, RejectReason, Sample, SampleFlags, Schema,
-    Side, WIRE_VERSION,
+use tactile_signal::{
+    ChannelKind, MAX_CHANNELS, PredictorId, RejectReason, Sample, SampleFlags, Schema, Side,
+    WIRE_VERSION,
 };
+
+use crate::interim::Predictor;
 use crate::score::OnlineScore;
 
 /// The timing and safety parameters of one direction, already validated.
@@ -126,7 +128,7 @@ pub struct DirectionMetrics {
     pub forwarded: u64,
     /// Duplicates dropped.
     pub duplicates: u64,
-    /// Malformed samples by [`RejectReason`] code.
+    /// Malformed samples by [`RejectReason::code`] − 1.
     pub malformed: [u64; 8],
     /// Output values clamped to the configured limit.
     pub clamped: u64,
@@ -469,7 +471,8 @@ impl Direction {
     }
 
     fn count_malformed(&mut self, reason: RejectReason) {
-        let code = usize::from(reason.code()).min(self.metrics.malformed.len() - 1);
+        let code =
+            usize::from(reason.code().saturating_sub(1)).min(self.metrics.malformed.len() - 1);
         self.metrics.malformed[code] += 1;
     }
 
@@ -530,7 +533,7 @@ impl Direction {
                 }
                 if self.params.forward_late {
                     let mut out = *sample;
-                    out.flags = SampleFlags::REAL | SampleFlags::LATE;
+                    out.flags = SampleFlags::REAL.bits() | SampleFlags::LATE.bits();
                     out.predictor = PredictorId::None as u8;
                     out.variance = [0.0; MAX_CHANNELS];
                     self.clamp(&mut out.values);
@@ -563,7 +566,7 @@ impl Direction {
             self.metrics.predictor_errors += 1;
         }
         let mut out = p.sample;
-        out.flags = SampleFlags::REAL;
+        out.flags = SampleFlags::REAL.bits();
         out.predictor = PredictorId::None as u8;
         out.variance = [0.0; MAX_CHANNELS];
         out.values[self.channels..].fill(0.0);
@@ -627,7 +630,7 @@ impl Direction {
             );
         }
 
-        let mut out = Sample::zeroed();
+        let mut out = Sample::default();
         out.version = WIRE_VERSION;
         out.side = self.side.as_u8();
         out.channel_count = n as u32;
@@ -647,16 +650,16 @@ impl Direction {
             for &c in &self.force_channels {
                 out.values[c] *= factor;
             }
-            out.flags = SampleFlags::PREDICTED | SampleFlags::HELD;
+            out.flags = SampleFlags::PREDICTED.bits() | SampleFlags::HELD.bits();
             if factor < 1.0 {
-                out.flags |= SampleFlags::DECAYED;
+                out.flags |= SampleFlags::DECAYED.bits();
             }
             out.predictor = PredictorId::Hold as u8;
             self.metrics.held += 1;
         } else {
             out.values[..n].copy_from_slice(&self.mean[..n]);
             out.variance[..n].copy_from_slice(&self.variance[..n]);
-            out.flags = SampleFlags::PREDICTED;
+            out.flags = SampleFlags::PREDICTED.bits();
             out.predictor = source as u8;
         }
         self.clamp(&mut out.values);

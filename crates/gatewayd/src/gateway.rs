@@ -12,7 +12,9 @@ use iceoryx2::waitset::WaitSetRunResult;
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, WaitStrategy};
 use crate::direction::{Direction, DirectionEvent, DirectionSink};
-use crate::interim::{Predictor, Sample, Side};
+use tactile_signal::{Sample, Side};
+
+use crate::interim::Predictor;
 use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
 use crate::metrics::{PrometheusEndpoint, StatsMessage, StatsSnapshot};
 use crate::predictors::{BuildError, build};

@@ -5,8 +5,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use crate::interim::Sample;
 use crate::metrics::StatsMessage;
+use tactile_signal::Sample;
 
 /// iceoryx2 failures, each naming the service or node involved.
 #[derive(Debug, thiserror::Error)]

@@ -28,7 +28,8 @@
 //!
 //! ```
 //! use tactile_gatewayd::{Direction, DirectionEvent, DirectionParams, DirectionSink};
-//! use tactile_gatewayd::interim::{Extrapolator, Sample, SampleFlags, Schema, Side};
+//! use tactile_gatewayd::interim::Extrapolator;
+//! use tactile_signal::{Sample, SampleFlags, Schema, Side};
 //!
 //! #[derive(Default)]
 //! struct Out(Vec<Sample>);
@@ -52,12 +53,12 @@
 //! let mut dir = Direction::new(params, Box::new(Extrapolator::new(n, false)));
 //! let mut out = Out::default();
 //! let values = vec![0.1; n];
-//! let first = Sample::real(Side::Operator, 0, 0, &values).ok_or("too many channels")?;
+//! let first = Sample::real(Side::Operator, 0, 0, &values)?;
 //! dir.on_sample(0, &first, &mut out);
 //! dir.poll(1_600_000, &mut out); // sequence 1 missed its deadline at 1.5 ms
 //! assert_eq!(out.0.len(), 2);
 //! assert_eq!(out.0[1].sequence, 1);
-//! assert!(out.0[1].flags & SampleFlags::PREDICTED != 0);
+//! assert!(out.0[1].sample_flags().contains(SampleFlags::PREDICTED));
 //! # Ok(())
 //! # }
 //! ```
@@ -97,7 +98,5 @@ pub use metrics::{
 };
 pub use peer::{PeerError, PeerOptions, PeerReport, run_peer};
 pub use predictors::{BuildError, build};
-pub use record::{
-    RecordError, Recording, SAMPLE_BYTES, SampleTopic, sample_bytes, sample_from_bytes,
-};
+pub use record::{RecordError, Recording, SampleTopic};
 pub use score::{ChannelScore, OnlineScore};

@@ -9,7 +9,7 @@ use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::direction::Direction;
-use crate::interim::{MAX_CHANNELS, RejectReason};
+use tactile_signal::{MAX_CHANNELS, RejectReason};
 
 /// Counters of one direction as published on the stats service.
 #[repr(C)]
@@ -195,9 +195,10 @@ impl DirectionStats {
             clamped: m.clamped,
             predictor_errors: m.predictor_errors,
             sessions: m.sessions,
-            malformed: RejectReason::ALL
+            malformed: RejectReason::LABELS
                 .iter()
-                .map(|r| (r.label().to_owned(), m.malformed[usize::from(r.code())]))
+                .enumerate()
+                .map(|(i, label)| ((*label).to_owned(), m.malformed[i]))
                 .collect(),
             residence_p50_ns: m.residence_ns.value_at_quantile(0.5),
             residence_p99_ns: m.residence_ns.value_at_quantile(0.99),

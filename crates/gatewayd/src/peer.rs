@@ -7,7 +7,9 @@ use std::time::Duration;
 
 use crate::clock::monotonic_ns;
 use crate::config::Services;
-use crate::interim::{Impairment, MAX_CHANNELS, Sample, Schema, Side};
+use tactile_signal::{MAX_CHANNELS, Sample, SampleFlags, Schema, Side};
+
+use crate::interim::Impairment;
 use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node};
 
 /// Failures of a peer.
@@ -246,7 +248,7 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
                     opts.period.as_secs_f64(),
                     &mut values,
                 );
-                if let Some(s) =
+                if let Ok(s) =
                     Sample::real(opts.side, opts.start_sequence + k, gen_ns, &values[..n])
                 {
                     sent_rows.push(row(&s, gen_ns));
@@ -277,7 +279,7 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
                 &mut values,
             );
             let gen_ns = t0 + k * period_ns;
-            let Some(mut sample) =
+            let Ok(mut sample) =
                 Sample::real(opts.side, opts.start_sequence + k, gen_ns, &values[..n])
             else {
                 continue;
@@ -291,7 +293,7 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
         }
         while let Some(s) = rx.receive()? {
             report.received += 1;
-            if s.flags & crate::interim::SampleFlags::PREDICTED != 0 {
+            if s.sample_flags().contains(SampleFlags::PREDICTED) {
                 report.received_predicted += 1;
             }
             if opts.record.is_some() {

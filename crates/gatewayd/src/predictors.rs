@@ -1,5 +1,7 @@
 use crate::config::{PredictorChoice, PredictorPlan};
-use crate::interim::{Extrapolator, Predictor, Schema};
+use tactile_signal::Schema;
+
+use crate::interim::{Extrapolator, Predictor};
 
 /// A predictor plan could not be built.
 #[derive(Debug, thiserror::Error)]

@@ -8,7 +8,7 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::time::{Duration, Instant};
 
 use crate::config::RecordingConfig;
-use crate::interim::{Sample, Side};
+use tactile_signal::{SAMPLE_LAYOUT, Sample, Side};
 
 /// Recording failures, naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -175,12 +175,6 @@ impl Drop for Recording {
     }
 }
 
-/// Describes the payload of the sample topics: the little-endian bytes of
-/// `tactile.Sample.v1`, `#[repr(C)]`, 288 bytes.
-const SAMPLE_LAYOUT: &str = "tactile.Sample.v1 repr(C) little-endian, 288 bytes: \
-    u16 version @0; u8 side @2; u8 predictor @3; u32 flags @4; u32 channel_count @8; \
-    u32 padding @12; u64 sequence @16; u64 source_time_ns @24; f64 values[16] @32; f64 variance[16] @160";
-
 struct Part {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
@@ -211,7 +205,7 @@ impl Part {
         let schema = writer
             .add_schema(
                 "tactile.Sample.v1",
-                "tactile-repr-c",
+                "tactile.layout.v1",
                 SAMPLE_LAYOUT.as_bytes(),
             )
             .map_err(|e| fail(e.to_string()))?;
@@ -252,7 +246,7 @@ impl Part {
                     .iter()
                     .position(|t| t == topic)
                     .unwrap_or(0);
-                encoded = sample_bytes(sample);
+                encoded = sample.to_le_bytes();
                 (self.sample_channels[index], *log_ns, &encoded)
             }
             Record::Json {
@@ -295,50 +289,6 @@ impl Part {
         })?;
         Ok(self.path)
     }
-}
-
-/// Size of an encoded sample.
-pub const SAMPLE_BYTES: usize = 288;
-
-/// The little-endian repr(C) bytes of a sample, padding zeroed.
-pub fn sample_bytes(sample: &Sample) -> [u8; SAMPLE_BYTES] {
-    let mut b = [0u8; SAMPLE_BYTES];
-    b[0..2].copy_from_slice(&sample.version.to_le_bytes());
-    b[2] = sample.side;
-    b[3] = sample.predictor;
-    b[4..8].copy_from_slice(&sample.flags.to_le_bytes());
-    b[8..12].copy_from_slice(&sample.channel_count.to_le_bytes());
-    b[16..24].copy_from_slice(&sample.sequence.to_le_bytes());
-    b[24..32].copy_from_slice(&sample.source_time_ns.to_le_bytes());
-    for (i, v) in sample.values.iter().enumerate() {
-        b[32 + 8 * i..40 + 8 * i].copy_from_slice(&v.to_le_bytes());
-    }
-    for (i, v) in sample.variance.iter().enumerate() {
-        b[160 + 8 * i..168 + 8 * i].copy_from_slice(&v.to_le_bytes());
-    }
-    b
-}
-
-/// Decodes [`sample_bytes`]; `None` if the length is wrong.
-pub fn sample_from_bytes(b: &[u8]) -> Option<Sample> {
-    if b.len() != SAMPLE_BYTES {
-        return None;
-    }
-    let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"));
-    let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().expect("4 bytes"));
-    let mut s = Sample::zeroed();
-    s.version = u16::from_le_bytes([b[0], b[1]]);
-    s.side = b[2];
-    s.predictor = b[3];
-    s.flags = u32_at(4);
-    s.channel_count = u32_at(8);
-    s.sequence = u64_at(16);
-    s.source_time_ns = u64_at(24);
-    for i in 0..crate::interim::MAX_CHANNELS {
-        s.values[i] = f64::from_bits(u64_at(32 + 8 * i));
-        s.variance[i] = f64::from_bits(u64_at(160 + 8 * i));
-    }
-    Some(s)
 }
 
 fn write_loop(

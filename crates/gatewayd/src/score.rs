@@ -1,4 +1,4 @@
-use crate::interim::MAX_CHANNELS;
+use tactile_signal::MAX_CHANNELS;
 
 /// Online accuracy of substituted samples, scored when the true sample
 /// arrives late. The definitions are the project's (docs/paper.md):

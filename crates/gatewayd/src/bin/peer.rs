@@ -9,8 +9,8 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use tactile_gatewayd::interim::Side;
 use tactile_gatewayd::{Config, PeerOptions, run_peer};
+use tactile_signal::Side;
 
 /// Replays one side's trace at its real rate into the gateway through a
 /// network impairment, and records what the gateway forwards of the other side.
