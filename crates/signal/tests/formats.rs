@@ -534,3 +534,37 @@ fn malformed_npy_files_name_the_problem() {
     let e = read(&ints);
     assert!(e.to_string().contains("int.npy"), "{e}");
 }
+
+mod round_trips {
+    use proptest::prelude::*;
+    use tactile_signal::{
+        DelimitedOptions, Delimiter, Schema, Side, TimeUnit, Trace, read_delimited, read_npy,
+        write_delimited, write_npy,
+    };
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn any_trace_survives_csv_and_npy_exactly(
+            values in proptest::collection::vec(-1e300f64..1e300, 3..300),
+            t0 in -1_000_000_000i64..1_000_000_000,
+        ) {
+            let rows = values.len() / 3;
+            let data = values[..rows * 3].to_vec();
+            let trace = Trace::new(Schema::one_dof(Side::Robot), 1000.0, t0, data).unwrap();
+            let dir = tempfile::tempdir().unwrap();
+            let csv = dir.path().join("t.csv");
+            write_delimited(&trace, &csv, Delimiter::Semicolon).unwrap();
+            let options = DelimitedOptions {
+                time_column: Some(("time_ns".into(), TimeUnit::Nanoseconds)),
+                ..DelimitedOptions::default()
+            };
+            let back = read_delimited(&csv, &trace.schema, &options).unwrap();
+            prop_assert_eq!(&back.data, &trace.data);
+            prop_assert_eq!(back.t0_ns, trace.t0_ns);
+            let npy = dir.path().join("t.npy");
+            write_npy(&trace, &npy).unwrap();
+            prop_assert_eq!(read_npy(&npy, &trace.schema, 1000.0, t0).unwrap(), trace);
+        }
+    }
+}

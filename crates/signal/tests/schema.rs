@@ -100,3 +100,16 @@ fn qualified_names_split_into_side_and_channel() {
     assert!(split_qualified("human.f_z").is_err());
     assert!(split_qualified("robot.").is_err());
 }
+
+#[test]
+fn the_shipped_schema_files_equal_the_constructors() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas");
+    assert_eq!(
+        Schema::from_toml_path(dir.join("paper-operator.toml")).unwrap(),
+        Schema::paper_default(Side::Operator)
+    );
+    assert_eq!(
+        Schema::from_toml_path(dir.join("one-dof-robot.toml")).unwrap(),
+        Schema::one_dof(Side::Robot)
+    );
+}
