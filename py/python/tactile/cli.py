@@ -145,6 +145,7 @@ def cmd_train(args) -> int:
         raise CliError("--method gp-sfv needs --sfv FILE or --channels")
     cfg = TrainConfig(architecture=args.arch, method=method, epochs=args.epochs, seed=args.seed,
                       max_train_windows=args.max_windows, threads=args.threads,
+                      optimizer=args.optimizer, lr=args.lr,
                       checkpoint_dir=Path(args.out) / "checkpoints",
                       command="tactile " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
     if method in ("lefo", "lefo-sfv"):
@@ -224,8 +225,17 @@ def cmd_evaluate(args) -> int:
 def cmd_report(args) -> int:
     from tactile.report import run_report
 
-    run_report(Path(args.out), quick=args.quick, traces=args.traces.split(",") if args.traces else None,
-               seeds=args.seeds, epochs=args.epochs, from_csv=args.from_dir)
+    from tactile.data import TASKS
+
+    traces = args.traces.split(",") if args.traces else None
+    for t in traces or []:
+        if t != "real" and t not in TASKS:
+            raise CliError(f"--traces: unknown trace {t!r}; expected 'real' or one of {', '.join(TASKS)}")
+    if args.from_dir and not Path(args.from_dir).is_dir():
+        raise CliError(f"--from-dir {args.from_dir}: not a directory")
+    run_report(Path(args.out), quick=args.quick, traces=traces, seeds=args.seeds, epochs=args.epochs,
+               from_csv=args.from_dir, seconds=args.seconds, max_windows=args.max_windows,
+               nn_scorer_epochs=args.nn_scorer_epochs)
     return 0
 
 
@@ -269,6 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--max-windows", type=int, default=12000, help="subsample training windows")
     s.add_argument("--threads", type=int, default=1)
+    s.add_argument("--optimizer", choices=("auto", "sgd", "adam"), default="auto",
+                   help="auto: SGD (paper) for fc/resnet, Adam for lstm")
+    s.add_argument("--lr", type=float, help="learning rate (default 0.01 SGD, 1e-3 Adam)")
     s.add_argument("--out", required=True, help="output directory (trained.pt, checkpoints/)")
     s.add_argument("--export", help="also write a bundle to this directory")
     s.set_defaults(func=cmd_train)
@@ -294,6 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--traces", help="comma-separated: real and/or task names (default all)")
     s.add_argument("--seeds", type=int, default=None)
     s.add_argument("--epochs", type=int, default=None)
+    s.add_argument("--seconds", type=float, help="simulated task length in s (default 60; quick 12)")
+    s.add_argument("--max-windows", type=int, help="training windows per model (default 12000)")
+    s.add_argument("--nn-scorer-epochs", type=int, help="epochs of the batched NN SFV scorer (default 30)")
     s.add_argument("--from-dir", help="re-render from the CSVs of an earlier report directory")
     s.set_defaults(func=cmd_report)
     return p

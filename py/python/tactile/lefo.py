@@ -115,7 +115,7 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     from tqdm.auto import tqdm
 
     from tactile.models import build_model
-    from tactile.train import TrainedModel, _torch_setup
+    from tactile.train import TrainedModel, _torch_setup, make_optimiser
 
     torch = _torch_setup(config.threads, config.seed)
     if side not in rec.sides:
@@ -151,7 +151,7 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     hold_gp.fit_scale(np.asarray(tx)[:, :, : len(own)], np.asarray(ty))
     model = build_model(config.architecture, w, hz, in_names, out_names, dropout=config.dropout,
                         scale=hold_gp.scale)
-    opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum)
+    opt = make_optimiser(model, config)
     f32 = torch.float32
     tx, ty = torch.tensor(np.asarray(tx), dtype=f32), torch.tensor(np.asarray(ty), dtype=f32)
     vx, vy = torch.tensor(np.asarray(vx), dtype=f32), torch.tensor(np.asarray(vy), dtype=f32)

@@ -81,7 +81,7 @@ class _GaussianHead(nn.Module):
     """
 
     def __init__(self, features: int, horizon: int, skip: torch.Tensor,
-                 scale: torch.Tensor | None = None) -> None:
+                 scale: torch.Tensor | None = None, init_gain: float = 0.1) -> None:
         super().__init__()
         self.horizon = horizon
         self.n_out = skip.shape[1]
@@ -93,7 +93,7 @@ class _GaussianHead(nn.Module):
         # Start at the zero-order hold with unit variance: a sane point for SGD.
         nn.init.zeros_(self.linear.bias)
         with torch.no_grad():
-            self.linear.weight.mul_(0.1)
+            self.linear.weight.mul_(init_gain)
 
     def forward(self, z: torch.Tensor, last: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.linear(z).reshape(-1, 2, self.horizon, self.n_out)
@@ -196,7 +196,9 @@ class LstmNet(nn.Module):
         self.layers = layers
         self.hidden = hidden
         self.lstm = nn.LSTM(skip.shape[0], hidden, layers, batch_first=True, dropout=dropout)
-        self.head = _GaussianHead(hidden, horizon, skip, scale)
+        # LSTM hidden states are tanh-bounded and small at the start; a full-size
+        # head keeps their gradient from vanishing under plain SGD.
+        self.head = _GaussianHead(hidden, horizon, skip, scale, init_gain=1.0)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         y, _ = self.lstm(torch.clamp(x, -CLIP, CLIP))

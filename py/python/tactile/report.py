@@ -41,7 +41,7 @@ ARCH_NAMES = {"fc": "FC", "lstm": "LSTM", "resnet": "ResNet", "-": "-"}
 SIDE_TAG = {"operator": "H", "robot": "R"}
 
 
-def _recordings(traces, quick: bool):
+def _recordings(traces, quick: bool, seconds: float | None = None):
     names = traces or ["real", *TASKS]
     for name in names:
         if name == "real":
@@ -55,27 +55,28 @@ def _recordings(traces, quick: bool):
                 rec = Recording(rec.name, {"operator": SideTrace("operator", CHANNELS, op)})
             yield rec
         elif name in TASKS:
-            yield simulate(name, 12.0 if quick else 60.0, 0)
+            yield simulate(name, seconds or (12.0 if quick else 60.0), 0)
         else:
             raise ValueError(f"unknown trace {name!r}; expected 'real' or one of {TASKS}")
 
 
 def run_report(out: Path, quick: bool = False, traces=None, seeds=None, epochs=None,
-               from_csv: str | None = None) -> None:
+               from_csv: str | None = None, seconds: float | None = None,
+               max_windows: int | None = None, nn_scorer_epochs: int | None = None) -> None:
     """Evaluate (or re-read with ``from_csv``) and render every table and figure into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     if from_csv is None:
         opts = EvalOptions(seeds=seeds or (1 if quick else 10), epochs=epochs or (2 if quick else 40),
-                           max_train_windows=1500 if quick else 12000)
-        for rec in _recordings(traces, quick):
+                           max_train_windows=max_windows or (1500 if quick else 12000))
+        for rec in _recordings(traces, quick, seconds):
             t0 = time.perf_counter()
             rows, info = evaluate_recording(rec, opts, progress=True)
             if not quick or rec.name == "sDB":
                 from tactile.sfv import agreement, score_subsets_nn, sfv_result
 
                 for side in rec.sides:
-                    nn = sfv_result(score_subsets_nn(rec, side, epochs=3 if quick else 30,
-                                                     max_windows=800 if quick else 4000),
+                    nn = sfv_result(score_subsets_nn(rec, side, epochs=nn_scorer_epochs or (3 if quick else 30),
+                                                     max_windows=800 if quick else min(4000, opts.max_train_windows)),
                                     opts.threshold, opts.min_keep)
                     info["sides"][side]["sfv_nn"] = nn
                     if "sfv" in info["sides"][side]:

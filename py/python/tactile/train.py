@@ -6,7 +6,7 @@ normalisation, windows of W = 10 selected channels, the oracle
 validation window with its posterior ``N(mu_P, sigma_P^2)``; the network is
 trained on those labels only (it never sees a ground-truth target) with the
 loss ``mean JSD(P_GP || Q_NN)`` of :func:`tactile.jsd.jsd_monte_carlo`, by SGD
-(momentum 0.9, lr 0.01, batch 32, dropout), early-stopped on the validation
+(momentum 0.9, lr 0.01, batch 32; Adam for the LSTM, see :func:`make_optimiser`), early-stopped on the validation
 JSD against the oracle, seeded, with a tqdm bar and a checkpoint of the best
 epoch.
 
@@ -35,8 +35,8 @@ import numpy as np
 from tactile.data import Normaliser, Recording, data_digest, qualified, split_chronological, windows
 from tactile.oracle import WindowGp
 
-__all__ = ["Prepared", "TrainConfig", "TrainedModel", "gaussian_kl", "prepare", "predict_normalised",
-           "train_gp_nn"]
+__all__ = ["Prepared", "TrainConfig", "TrainedModel", "gaussian_kl", "make_optimiser", "prepare",
+           "predict_normalised", "train_gp_nn"]
 
 
 @dataclass
@@ -49,8 +49,9 @@ class TrainConfig:
     horizon: int = 10
     epochs: int = 40
     patience: int = 5
-    lr: float = 0.01
+    lr: float | None = None
     momentum: float = 0.9
+    optimizer: str = "auto"
     batch_size: int = 32
     mc_samples: int = 16
     warmup_epochs: int = 2
@@ -132,6 +133,26 @@ class TrainedModel:
     lefo_inputs: list | None = None
 
 
+def make_optimiser(model, config: TrainConfig):
+    """SGD (momentum 0.9, lr 0.01: the paper) for FC and ResNet; Adam (lr 1e-3) for the LSTM.
+
+    ``optimizer="auto"`` picks per architecture: with plain SGD at lr 0.01 the
+    LSTM stays at the zero-order hold within a CPU budget of epochs (3 epochs
+    on the tapping task: p_z RMSE 0.078 against the oracle with SGD, 0.009
+    with Adam), while FC and ResNet train with the paper's SGD.
+    """
+    import torch
+
+    kind = config.optimizer
+    if kind == "auto":
+        kind = "adam" if config.architecture == "lstm" else "sgd"
+    if kind == "sgd":
+        return torch.optim.SGD(model.parameters(), lr=config.lr or 0.01, momentum=config.momentum)
+    if kind == "adam":
+        return torch.optim.Adam(model.parameters(), lr=config.lr or 1e-3)
+    raise ValueError(f"unknown optimizer {config.optimizer!r}; expected auto, sgd or adam")
+
+
 def gaussian_kl(mu_p, log_var_p, mu_q, log_var_q):
     """Closed-form KL(P || Q) of univariate Gaussians, elementwise (nats)."""
     import torch
@@ -194,7 +215,7 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> Train
 
     model = build_model(config.architecture, config.window, config.horizon, data.input_names,
                         data.output_names, dropout=config.dropout, scale=gp.scale)
-    opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum)
+    opt = make_optimiser(model, config)
     f32 = torch.float32
     tx = torch.as_tensor(data.train_x, dtype=f32)
     tmu = torch.as_tensor(train_labels.mean, dtype=f32)
