@@ -89,7 +89,8 @@ def test_nn_scorer_trains_all_511_subset_models_in_one_pass():
     from tactile.sfv import score_subsets_nn
 
     rec = simulate("tapping-max-stiffness-z", 4.0, seed=2)
-    table = score_subsets_nn(rec, "operator", epochs=2, max_windows=300, threads=1)
+    table = score_subsets_nn(rec, "operator", epochs=2, max_windows=300, threads=1, oracle_n_opt=60,
+                             oracle_n_cond=100)
     assert table.scores.shape == (512,) and np.isfinite(table.scores).all()
     assert table.scores[511] > table.scores[0]
     # A subset holding every position channel keeps the zero-order hold on them.

@@ -123,7 +123,8 @@ def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int =
 def score_subsets_nn(rec: Recording, side: str, window: int = 10, horizon: int = 10,
                      epochs: int = 30, hidden: int = 32, batch: int = 128, lr: float = 3e-3,
                      max_windows: int = 4000, seed: int = 0, threads: int = 2,
-                     metric: str = "skill", progress: bool = False) -> SubsetTable:
+                     metric: str = "skill", oracle_n_opt: int = 150, oracle_n_cond: int = 800,
+                     progress: bool = False) -> SubsetTable:
     """v(S) for all subsets from 2^M - 1 MLPs trained in one batched pass (JSD vs the GP oracle)."""
     import torch
     from tqdm.auto import tqdm
@@ -136,7 +137,8 @@ def score_subsets_nn(rec: Recording, side: str, window: int = 10, horizon: int =
     torch.manual_seed(seed)
     data, rng99 = _setup(rec, side, window, horizon, max_windows)
     c = len(data.channels)
-    oracle = WindowGp(range(c), c, horizon).fit(data.train_x, data.train_y, seed=seed)
+    oracle = WindowGp(range(c), c, horizon).fit(data.train_x, data.train_y, n_opt=oracle_n_opt,
+                                                n_cond=oracle_n_cond, seed=seed)
     lab_t, lab_v = oracle.predict(data.train_x), oracle.predict(data.val_x)
     masks = torch.tensor([[m >> i & 1 for i in range(c)] for m in range(1, 1 << c)],
                          dtype=torch.float32)  # [B, C]
