@@ -1,0 +1,212 @@
+//! Bindings of the trace importers and exporters of `tactile-signal`.
+
+use std::path::PathBuf;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use tactile_signal::{
+    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, PaperCsvOptions, TimeUnit,
+};
+
+use crate::errors;
+use crate::signal::{PySchema, PyTrace, PyTracePair};
+
+fn delimiter(name: &str) -> PyResult<Delimiter> {
+    match name {
+        "comma" | "," => Ok(Delimiter::Comma),
+        "tab" | "\t" => Ok(Delimiter::Tab),
+        "semicolon" | ";" => Ok(Delimiter::Semicolon),
+        "whitespace" | " " => Ok(Delimiter::Whitespace),
+        _ => Err(PyValueError::new_err(format!(
+            "unknown delimiter {name:?}: expected \"comma\", \"tab\", \"semicolon\" or \"whitespace\""
+        ))),
+    }
+}
+
+fn time_unit(name: &str) -> PyResult<TimeUnit> {
+    match name {
+        "s" => Ok(TimeUnit::Seconds),
+        "ms" => Ok(TimeUnit::Milliseconds),
+        "us" => Ok(TimeUnit::Microseconds),
+        "ns" => Ok(TimeUnit::Nanoseconds),
+        _ => Err(PyValueError::new_err(format!(
+            "unknown time unit {name:?}: expected \"s\", \"ms\", \"us\" or \"ns\""
+        ))),
+    }
+}
+
+/// Reads the IoTactileSim haptic log (``sDB.txt``: tab-separated, ``time SF_* MV_* MP_*``,
+/// integer ms) as an operator trace in the paper's 9-channel schema
+/// (``MP -> p``, ``MV -> v``, ``SF -> f``). ``FormatError`` names the file, line and column
+/// of anything malformed.
+#[pyfunction]
+pub(crate) fn read_iotactilesim(py: Python<'_>, path: PathBuf) -> PyResult<PyTrace> {
+    let inner = py
+        .detach(|| tactile_signal::read_iotactilesim(&path))
+        .map_err(errors::format)?;
+    Ok(PyTrace { inner })
+}
+
+/// Reads a delimited text file with a header row, taking each channel of ``schema``
+/// from the column named like it (``p_x`` or ``operator.p_x``, case-insensitive).
+///
+/// ``delimiter``: ``"comma"``, ``"tab"``, ``"semicolon"``, ``"whitespace"`` or ``None``
+/// (detected from the header). Without ``time_column`` the rows are taken at
+/// ``rate_hz`` from ``t0_ns``; with it (unit ``time_unit``: ``"s"``, ``"ms"``, ``"us"``,
+/// ``"ns"``) the uniform time stamps define both.
+#[pyfunction]
+#[pyo3(signature = (path, schema, *, delimiter = None, rate_hz = 1000.0, t0_ns = 0, time_column = None, time_unit = "ms"))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn read_delimited(
+    py: Python<'_>,
+    path: PathBuf,
+    schema: &PySchema,
+    delimiter: Option<&str>,
+    rate_hz: f64,
+    t0_ns: i64,
+    time_column: Option<String>,
+    time_unit: &str,
+) -> PyResult<PyTrace> {
+    let options = DelimitedOptions {
+        delimiter: delimiter.map(self::delimiter).transpose()?,
+        rate_hz,
+        t0_ns,
+        time_column: time_column
+            .map(|c| Ok::<_, PyErr>((c, self::time_unit(time_unit)?)))
+            .transpose()?,
+    };
+    let schema = &schema.inner;
+    let inner = py
+        .detach(|| tactile_signal::read_delimited(&path, schema, &options))
+        .map_err(errors::format)?;
+    Ok(PyTrace { inner })
+}
+
+/// Writes ``trace`` as delimited text: header ``time_ns`` then the channel names
+/// (``read_delimited(..., time_column="time_ns", time_unit="ns")`` restores it exactly).
+#[pyfunction]
+#[pyo3(signature = (trace, path, delimiter = "comma"))]
+pub(crate) fn write_delimited(
+    py: Python<'_>,
+    trace: &PyTrace,
+    path: PathBuf,
+    delimiter: &str,
+) -> PyResult<()> {
+    let d = self::delimiter(delimiter)?;
+    let t = &trace.inner;
+    py.detach(|| tactile_signal::write_delimited(t, &path, d))
+        .map_err(errors::format)
+}
+
+/// Reads a NumPy ``.npy`` array of shape (n, len(schema)) (or (n,) for one channel),
+/// float64 or float32, as a trace at ``rate_hz`` from ``t0_ns``.
+#[pyfunction]
+#[pyo3(signature = (path, schema, rate_hz = 1000.0, t0_ns = 0))]
+pub(crate) fn read_npy(
+    py: Python<'_>,
+    path: PathBuf,
+    schema: &PySchema,
+    rate_hz: f64,
+    t0_ns: i64,
+) -> PyResult<PyTrace> {
+    let schema = &schema.inner;
+    let inner = py
+        .detach(|| tactile_signal::read_npy(&path, schema, rate_hz, t0_ns))
+        .map_err(errors::format)?;
+    Ok(PyTrace { inner })
+}
+
+/// Writes the trace's data as a C-order float64 ``.npy`` of shape (n, channels).
+#[pyfunction]
+pub(crate) fn write_npy(py: Python<'_>, trace: &PyTrace, path: PathBuf) -> PyResult<()> {
+    let t = &trace.inner;
+    py.detach(|| tactile_signal::write_npy(t, &path))
+        .map_err(errors::format)
+}
+
+/// Reads the paper's Client (operator) / Server (robot) CSV pair and resamples the
+/// overlap of the two onto a uniform ``rate_hz`` grid (client clock).
+///
+/// ``alignment``: ``"shared-clock"`` (both stamped on one time base), ``"first-sample"``
+/// (both began at the same instant) or a number: the server clock minus the client
+/// clock, in µs. ``max_gap_us``: longest tolerated gap between time stamps of one file
+/// (``None`` disables the check).
+#[pyfunction]
+#[pyo3(signature = (client, server, *, alignment = None, rate_hz = 1000.0, max_gap_us = Some(100_000.0)))]
+pub(crate) fn read_client_server(
+    py: Python<'_>,
+    client: PathBuf,
+    server: PathBuf,
+    alignment: Option<&Bound<'_, PyAny>>,
+    rate_hz: f64,
+    max_gap_us: Option<f64>,
+) -> PyResult<PyTracePair> {
+    let alignment = match alignment {
+        None => ClockAlignment::SharedClock,
+        Some(a) => {
+            if let Ok(offset) = a.extract::<f64>() {
+                ClockAlignment::ServerOffsetUs(offset)
+            } else {
+                match a.extract::<String>()?.as_str() {
+                    "shared-clock" => ClockAlignment::SharedClock,
+                    "first-sample" => ClockAlignment::FirstSample,
+                    other => {
+                        return Err(PyValueError::new_err(format!(
+                            "unknown alignment {other:?}: expected \"shared-clock\", \"first-sample\" or a server-minus-client offset in µs"
+                        )));
+                    }
+                }
+            }
+        }
+    };
+    let options = ClientServerOptions {
+        alignment,
+        rate_hz,
+        max_gap_us,
+    };
+    let inner = py
+        .detach(|| tactile_signal::read_client_server(&client, &server, &options))
+        .map_err(errors::format)?;
+    Ok(PyTracePair { inner })
+}
+
+/// Writes one side in the paper's CSV layout (``Timestamp,Px,...,Fz,PacketRate``), time
+/// stamps in integer µs shifted by ``clock_offset_us`` plus Gaussian jitter of standard
+/// deviation ``jitter_sd_us`` (seeded). The trace must use the paper's 9-channel schema.
+#[pyfunction]
+#[pyo3(signature = (trace, path, clock_offset_us = 0, jitter_sd_us = 0.0, seed = 0))]
+pub(crate) fn write_paper_csv(
+    py: Python<'_>,
+    trace: &PyTrace,
+    path: PathBuf,
+    clock_offset_us: i64,
+    jitter_sd_us: f64,
+    seed: u64,
+) -> PyResult<()> {
+    let t = &trace.inner;
+    py.detach(|| tactile_signal::write_paper_csv(t, &path, clock_offset_us, jitter_sd_us, seed))
+        .map_err(errors::format)
+}
+
+/// Writes a pair as the paper's Client (operator) and Server (robot) files; the
+/// server's stamps are shifted by ``server_clock_offset_us``.
+#[pyfunction]
+#[pyo3(signature = (pair, client, server, *, server_clock_offset_us = 0, jitter_sd_us = 0.0, seed = 0))]
+pub(crate) fn write_client_server(
+    py: Python<'_>,
+    pair: &PyTracePair,
+    client: PathBuf,
+    server: PathBuf,
+    server_clock_offset_us: i64,
+    jitter_sd_us: f64,
+    seed: u64,
+) -> PyResult<()> {
+    let options = PaperCsvOptions {
+        server_clock_offset_us,
+        jitter_sd_us,
+        seed,
+    };
+    let p = &pair.inner;
+    py.detach(|| tactile_signal::write_client_server(p, &client, &server, &options))
+        .map_err(errors::format)
+}
