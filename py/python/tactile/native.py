@@ -140,7 +140,11 @@ def shapley_values(scores: np.ndarray, players: list[str]) -> np.ndarray:
 
 
 _SV_BOUNDS = (1e-3, 1e2)
-_NV_BOUNDS = (1e-6, 1e1)
+# Targets are standardised residuals (unit variance). With ~90 ARD length scales
+# and a few hundred windows the likelihood otherwise prefers an interpolating,
+# near-zero-noise fit that is overconfident and, on contact forces of the Rust
+# simulator, worse than the zero-order hold (robot f_x NRMSE 2.4 against 0.3).
+_NV_BOUNDS = (1e-2, 1e1)
 _LS_BOUNDS = (1e-2, 1e3)
 _MAX_ITERATIONS = 50
 
