@@ -65,6 +65,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(windows::windows, m)?)?;
     m.add_function(wrap_pyfunction!(windows::supervised, m)?)?;
     m.add_class::<windows::PyChannelStats>()?;
-    m.add_function(wrap_pyfunction!(windows::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(windows::score_forecasts, m)?)?;
     Ok(())
 }

@@ -346,7 +346,7 @@ fn report_dict<'py>(
 /// without variances).
 #[pyfunction]
 #[pyo3(signature = (truth, mean, stats, variance = None))]
-pub(crate) fn evaluate<'py>(
+pub(crate) fn score_forecasts<'py>(
     py: Python<'py>,
     truth: ArrayIn<'py>,
     mean: ArrayIn<'py>,

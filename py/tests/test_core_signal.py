@@ -314,7 +314,7 @@ def test_metrics_match_hand_computed_values() -> None:
     np.testing.assert_allclose(stats.range_tolerance, [0.2, 2.0])
     truth = np.array([[[1.0, 5.0]], [[2.0, -5.0]]])  # n = 2 forecasts, 1 step, 2 channels
     mean = np.array([[[1.05, 5.0]], [[2.5, -8.0]]])
-    report = tactile.evaluate(truth, mean, stats)
+    report = tactile.score_forecasts(truth, mean, stats)
     ch0, ch1 = report["per_channel"]
     assert ch0["count"] == 2
     assert ch0["acc_rel"] == pytest.approx(0.5)  # 0.05/1 < 0.1 hit; 0.5/2 miss
@@ -325,15 +325,15 @@ def test_metrics_match_hand_computed_values() -> None:
     assert report["overall"]["acc_range"] == pytest.approx(0.5)
     assert len(report["per_step"]) == 1 and len(report["per_step_channel"][0]) == 2
     var = np.full_like(truth, 0.25)
-    with_var = tactile.evaluate(truth, mean, stats, variance=var)
+    with_var = tactile.score_forecasts(truth, mean, stats, variance=var)
     err = np.abs(mean - truth)[:, 0, 0]
     expected_nlpd = np.mean(0.5 * np.log(2 * np.pi * 0.25) + err**2 / (2 * 0.25))
     assert with_var["per_channel"][0]["nlpd"] == pytest.approx(expected_nlpd)
     assert with_var["per_channel"][0]["coverage_95"] == pytest.approx(1.0)
     with pytest.raises(tactile.MetricsError, match=r"variance"):
-        tactile.evaluate(truth, mean, stats, variance=np.zeros_like(truth))
+        tactile.score_forecasts(truth, mean, stats, variance=np.zeros_like(truth))
     with pytest.raises(ValueError, match=r"shape"):
-        tactile.evaluate(truth[:, :, :1], mean[:, :, :1], stats)
+        tactile.score_forecasts(truth[:, :, :1], mean[:, :, :1], stats)
     from_trace = tactile.ChannelStats.from_values(np.array([[0.0, 1.0], [2.0, 3.0]]))
     np.testing.assert_allclose(from_trace.mean, [1.0, 2.0])
     np.testing.assert_allclose(from_trace.p99, [1.98, 2.98])

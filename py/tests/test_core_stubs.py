@@ -185,3 +185,10 @@ def test_the_package_reexports_the_core_api() -> None:
     for name in _runtime_public(_core) - {"__version__"}:
         assert getattr(tactile, name) is getattr(_core, name), name
         assert name in tactile.__all__, name
+
+
+def test_no_core_name_is_shadowed_by_a_submodule_of_the_package() -> None:
+    import pkgutil
+
+    submodules = {m.name for m in pkgutil.iter_modules(tactile.__path__)}
+    assert sorted(submodules & _runtime_public(_core)) == []

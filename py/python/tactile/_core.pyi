@@ -45,7 +45,6 @@ __all__ = [
     "TracePair",
     "WindowError",
     "chronological_split",
-    "evaluate",
     "evaluate_all",
     "read_client_server",
     "read_delimited",
@@ -53,6 +52,7 @@ __all__ = [
     "read_npy",
     "read_recording",
     "sample_permutations",
+    "score_forecasts",
     "simulate",
     "supervised",
     "tasks",
@@ -706,7 +706,7 @@ class ChannelStats:
     def __len__(self) -> int: ...
     def __repr__(self) -> str: ...
 
-def evaluate(
+def score_forecasts(
     truth: ArrayLike, mean: ArrayLike, stats: ChannelStats, variance: ArrayLike | None = None
 ) -> dict[str, object]:
     """Metrics of n forecasts, arrays of shape (n, steps, channels)."""
