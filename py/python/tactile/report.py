@@ -71,6 +71,9 @@ def run_report(out: Path, quick: bool = False, traces=None, seeds=None, epochs=N
         for rec in _recordings(traces, quick, seconds):
             t0 = time.perf_counter()
             rows, info = evaluate_recording(rec, opts, progress=True)
+            # Rows first: the NN scorer below is the slowest step and may be cut short.
+            write_rows(rows, out / f"rows-{rec.name}.csv")
+            (out / f"run-{rec.name}.json").write_text(json.dumps(info, indent=2, default=float) + "\n")
             if not quick or rec.name == "sDB":
                 from tactile.sfv import agreement, score_subsets_nn, sfv_result
 
