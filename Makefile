@@ -67,4 +67,4 @@ bench:
 
 .PHONY: demo
 demo:
-	cargo run --release --locked -p tactile-gatewayd --bin gatewayd -- --config edge.toml --demo
+	cargo build --release --locked -p tactile-gatewayd --bins && cargo run --release --locked -p tactile-gatewayd --bin gatewayd -- --config edge.toml --demo

@@ -694,3 +694,217 @@ impl Direction {
         };
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::interim::Extrapolator;
+
+    #[derive(Default)]
+    struct Collect {
+        out: Vec<Sample>,
+        events: Vec<DirectionEvent>,
+    }
+
+    impl DirectionSink for Collect {
+        fn publish(&mut self, s: &Sample) {
+            self.out.push(*s);
+        }
+        fn record_input(&mut self, _: u64, _: &Sample) {}
+        fn record_output(&mut self, _: u64, _: &Sample) {}
+        fn event(&mut self, _: u64, e: DirectionEvent) {
+            self.events.push(e);
+        }
+    }
+
+    const MS: u64 = 1_000_000;
+
+    fn params(max_predictions: u32) -> DirectionParams {
+        let schema = Schema::paper_default(Side::Operator);
+        let n = schema.len();
+        DirectionParams {
+            period_ns: MS,
+            slack_ns: MS / 2,
+            stream_timeout_ns: 1000 * MS,
+            reorder_capacity: 16,
+            score_window: 256,
+            forward_late: false,
+            resync_gap: 1000,
+            anchor_window: 100,
+            max_predictions,
+            variance_limit: 1e9,
+            force_ramp_ns: 10 * MS,
+            output_limit: schema.channels.iter().map(|c| c.limit).collect(),
+            accuracy_range: vec![1.0; n],
+            schema,
+        }
+    }
+
+    fn real(seq: u64) -> Sample {
+        let v: Vec<f64> = (0..9).map(|c| 0.01 * (seq as f64 + c as f64)).collect();
+        Sample::real(Side::Operator, seq, seq * MS, &v).expect("sample")
+    }
+
+    fn direction(max_predictions: u32) -> Direction {
+        Direction::new(
+            params(max_predictions),
+            Box::new(Extrapolator::new(9, true)),
+        )
+    }
+
+    /// Feeds arrivals (time, sample) in time order, polling in between.
+    fn drive(d: &mut Direction, mut arrivals: Vec<(u64, Sample)>, end_ns: u64) -> Collect {
+        arrivals.sort_by_key(|a| a.0);
+        let mut sink = Collect::default();
+        for (t, s) in arrivals {
+            d.poll(t, &mut sink);
+            d.on_sample(t, &s, &mut sink);
+        }
+        d.poll(end_ns, &mut sink);
+        sink
+    }
+
+    #[test]
+    fn a_missing_sample_is_predicted_at_its_deadline_and_its_late_truth_scored() {
+        let mut d = direction(50);
+        let arrivals = vec![
+            (0, real(0)),
+            (MS, real(1)),
+            (4 * MS, real(2)),
+            (3 * MS, real(3)),
+        ];
+        let sink = drive(&mut d, arrivals, 3 * MS + MS / 2);
+        let seqs: Vec<u64> = sink.out.iter().map(|s| s.sequence).collect();
+        assert_eq!(seqs, [0, 1, 2, 3]);
+        assert!(sink.out[2].sample_flags().contains(SampleFlags::PREDICTED));
+        assert_eq!(sink.out[2].predictor, PredictorId::Linear as u8);
+        assert_eq!(d.metrics().late_scored, 1);
+        assert_eq!(d.score().channels()[0].count, 1);
+    }
+
+    #[test]
+    fn an_overtaking_sample_waits_for_the_earlier_one() {
+        // Overtaking is tolerated when the slack exceeds a period.
+        let mut p = params(50);
+        p.slack_ns = 2 * MS;
+        let mut d = Direction::new(p, Box::new(Extrapolator::new(9, true)));
+        let arrivals = vec![
+            (0, real(0)),
+            (2 * MS + 100, real(2)),
+            (2 * MS + 200, real(1)),
+        ];
+        let sink = drive(&mut d, arrivals, 2 * MS + 300);
+        let seqs: Vec<u64> = sink.out.iter().map(|s| s.sequence).collect();
+        assert_eq!(seqs, [0, 1, 2]);
+        assert!(
+            sink.out
+                .iter()
+                .all(|s| s.sample_flags().contains(SampleFlags::REAL))
+        );
+    }
+
+    #[test]
+    fn duplicates_and_malformed_samples_are_dropped_and_counted() {
+        let mut d = direction(50);
+        let mut bad = real(2);
+        bad.values[3] = f64::NAN;
+        let arrivals = vec![(0, real(0)), (10, real(0)), (MS, real(1)), (2 * MS, bad)];
+        let sink = drive(&mut d, arrivals, 2 * MS + MS / 2);
+        assert_eq!(d.metrics().duplicates, 1);
+        assert_eq!(d.metrics().malformed_total(), 1);
+        assert_eq!(sink.out.len(), 3);
+        assert!(sink.out[2].sample_flags().contains(SampleFlags::PREDICTED));
+        assert!(
+            sink.out
+                .iter()
+                .all(|s| s.values().iter().all(|v| v.is_finite()))
+        );
+    }
+
+    #[test]
+    fn the_safety_hold_keeps_position_and_ramps_force_to_zero() {
+        let mut d = direction(3);
+        let mut sink = Collect::default();
+        d.on_sample(0, &real(0), &mut sink);
+        d.poll(20 * MS, &mut sink);
+        let held: Vec<&Sample> = sink
+            .out
+            .iter()
+            .filter(|s| s.predictor == PredictorId::Hold as u8)
+            .collect();
+        assert!(!held.is_empty());
+        assert!(sink.events.iter().any(|e| matches!(
+            e,
+            DirectionEvent::SafetyEngaged {
+                reason: SafetyReason::TooManyPredictions,
+                ..
+            }
+        )));
+        let last = sink.out.last().expect("outputs");
+        assert!(
+            last.sample_flags().contains(SampleFlags::HELD)
+                && last.sample_flags().contains(SampleFlags::DECAYED)
+        );
+        assert_eq!(
+            &last.values[6..9],
+            &[0.0, 0.0, 0.0],
+            "force ramped to zero after the ramp time"
+        );
+        assert_eq!(
+            &last.values[3..6],
+            &[0.0, 0.0, 0.0],
+            "velocity held at zero"
+        );
+        assert_eq!(last.values[0], held[0].values[0], "position held");
+    }
+
+    proptest! {
+        /// Whatever the loss, jitter, duplication and corruption, the output
+        /// is every sequence number from the first, once, in order, each
+        /// either real (with the sent values) or predicted.
+        #[test]
+        fn outputs_are_consecutive_and_unique(
+            fates in proptest::collection::vec((0u8..10, 0u64..3_000_000, any::<bool>()), 20..300)
+        ) {
+            let mut d = direction(20);
+            let mut arrivals = vec![(0u64, real(0))];
+            for (k, (fate, delay, dup)) in fates.iter().enumerate() {
+                let seq = k as u64 + 1;
+                let t = seq * MS + delay;
+                match fate {
+                    0 | 1 => {}
+                    2 => {
+                        let mut bad = real(seq);
+                        bad.values[0] = f64::INFINITY;
+                        arrivals.push((t, bad));
+                    }
+                    _ => {
+                        arrivals.push((t, real(seq)));
+                        if *dup {
+                            arrivals.push((t + 1000, real(seq)));
+                        }
+                    }
+                }
+            }
+            let last = fates.len() as u64;
+            let sink = drive(&mut d, arrivals, (last + 10) * MS);
+            let seqs: Vec<u64> = sink.out.iter().map(|s| s.sequence).collect();
+            let expected: Vec<u64> = (0..seqs.len() as u64).collect();
+            prop_assert_eq!(seqs, expected);
+            prop_assert!(sink.out.len() as u64 > last);
+            for s in &sink.out {
+                let f = s.sample_flags();
+                prop_assert!(f.contains(SampleFlags::REAL) ^ f.contains(SampleFlags::PREDICTED));
+                if f.contains(SampleFlags::REAL) {
+                    let sent = real(s.sequence);
+                    prop_assert_eq!(s.values(), sent.values());
+                }
+            }
+            let m = d.metrics();
+            prop_assert_eq!(m.forwarded + m.substituted, sink.out.len() as u64);
+            prop_assert!(m.late_scored <= m.substituted);
+        }
+    }
+}

@@ -164,15 +164,16 @@ impl Gateway {
     /// Opens every resource; nothing is forwarded until [`Gateway::run`].
     pub fn start(config: &Config) -> Result<Gateway, GatewayError> {
         let [op, rb] = build_pair(config)?;
-        let (node, stale_nodes_cleaned) = create_node(&config.node_name)?;
+        let (node, stale_nodes_cleaned, failed) = create_node(&config.node_name)?;
         // Installs iceoryx2's SIGINT/SIGTERM handler now rather than at the
         // first loop check, so an early SIGTERM still shuts down cleanly.
         let _ = node.wait(Duration::ZERO);
-        if stale_nodes_cleaned > 0 {
+        if stale_nodes_cleaned + failed > 0 {
             tracing::warn!(
-                count = stale_nodes_cleaned,
-                "removed stale iceoryx2 resources of dead nodes"
+                "removed the stale iceoryx2 resources of {stale_nodes_cleaned} dead nodes ({failed} could not be cleaned)"
             );
+        } else {
+            tracing::info!("no stale iceoryx2 resources of 0 dead nodes to remove");
         }
         let buffer = config.services.subscriber_buffer;
         let port = |side: Side| -> Result<Port, IpcError> {

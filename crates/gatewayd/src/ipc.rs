@@ -53,7 +53,7 @@ const MAX_NODES: usize = 16;
 
 /// Creates a node and removes the stale resources of dead nodes (a gateway or
 /// peer killed with SIGKILL leaves its shared memory behind).
-pub fn create_node(name: &str) -> Result<(Node<ipc::Service>, u64), IpcError> {
+pub fn create_node(name: &str) -> Result<(Node<ipc::Service>, u64, u64), IpcError> {
     let node_error = |e: &dyn std::fmt::Debug| IpcError::Node {
         name: name.to_owned(),
         message: format!("{e:?}"),
@@ -63,8 +63,8 @@ pub fn create_node(name: &str) -> Result<(Node<ipc::Service>, u64), IpcError> {
         .name(&node_name)
         .create::<ipc::Service>()
         .map_err(|e| node_error(&e))?;
-    let cleaned = node.try_cleanup_dead_nodes().cleanups;
-    Ok((node, cleaned))
+    let state = node.try_cleanup_dead_nodes();
+    Ok((node, state.cleanups, state.failed_cleanups))
 }
 
 /// A publish-subscribe service of wire samples.

@@ -164,7 +164,7 @@ fn write_npy(path: &PathBuf, rows: &[[f64; 5 + MAX_CHANNELS]]) -> Result<(), Pee
 pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
     let schema = Schema::paper_default(opts.side);
     let buffer = opts.services.subscriber_buffer;
-    let (node, _) = create_node(&opts.node_name)?;
+    let (node, _, _) = create_node(&opts.node_name)?;
     let tx = SampleSender::open(&node, opts.services.input(opts.side), buffer)?;
     let rx = SampleReceiver::open(&node, opts.services.output(opts.side.opposite()), buffer)?;
     let mut report = PeerReport::default();

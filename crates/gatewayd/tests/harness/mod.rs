@@ -267,3 +267,61 @@ pub fn read_rows(path: &Path) -> Vec<Row> {
 
 pub const REAL: u32 = 1;
 pub const PREDICTED: u32 = 2;
+
+/// One message of an MCAP recording.
+#[derive(Debug, Clone)]
+pub struct Message {
+    pub topic: String,
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+/// Reads every message of an MCAP file in file order. With `truncated`,
+/// a file cut short by a crash is read up to its last complete chunk.
+pub fn read_mcap(path: &Path, truncated: bool) -> Vec<Message> {
+    let bytes = fs::read(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    let options = if truncated {
+        mcap::read::Options::IgnoreEndMagic.into()
+    } else {
+        Default::default()
+    };
+    let stream = mcap::MessageStream::new_with_options(&bytes, options).expect("mcap header");
+    let mut out = Vec::new();
+    for m in stream {
+        match m {
+            Ok(m) => out.push(Message {
+                topic: m.channel.topic.clone(),
+                log_time: m.log_time,
+                data: m.data.to_vec(),
+            }),
+            Err(e) if truncated => {
+                eprintln!(
+                    "{}: stops after {} messages: {e}",
+                    path.display(),
+                    out.len()
+                );
+                break;
+            }
+            Err(e) => panic!("{}: {e}", path.display()),
+        }
+    }
+    out
+}
+
+/// The last `/stats` snapshot of a recording.
+pub fn last_stats(messages: &[Message]) -> tactile_gatewayd::StatsSnapshot {
+    let m = messages
+        .iter()
+        .rev()
+        .find(|m| m.topic == "/stats")
+        .expect("a /stats message");
+    serde_json::from_slice(&m.data).expect("stats JSON")
+}
+
+pub fn samples(messages: &[Message], topic: &str) -> Vec<tactile_signal::Sample> {
+    messages
+        .iter()
+        .filter(|m| m.topic == topic)
+        .map(|m| tactile_signal::Sample::from_le_bytes(&m.data).expect("sample bytes"))
+        .collect()
+}

@@ -1,0 +1,329 @@
+//! Gateway latency: pass-through versus a plain relay (same wait strategy,
+//! same run), the delay from a missed deadline to the published substitute,
+//! and the daemon's resident memory.
+//!
+//! Both paths are two iceoryx2 hops (bench → forwarder → bench); the relay
+//! forwards without any logic, so `gateway − relay` is what the gateway's
+//! sequence tracking, validation, scoring and recording add. Percentiles
+//! come from an hdrhistogram over individual round trips and are printed;
+//! criterion reports the mean per round trip.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group};
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use tactile_gatewayd::{
+    Config, Control, Gateway, SampleReceiver, SampleSender, Summary, monotonic_ns,
+};
+use tactile_signal::{Sample, Schema, Side};
+
+fn config(prefix: &str, wait: &str) -> Config {
+    let text = format!(
+        r#"
+[gateway]
+node-name = "{prefix}-gw"
+sample-period-us = 1000
+deadline-slack-us = 500
+stream-timeout-ms = 5000
+wait = "{wait}"
+[services]
+operator-in = "{prefix}/operator/in"
+operator-out = "{prefix}/operator/out"
+robot-in = "{prefix}/robot/in"
+robot-out = "{prefix}/robot/out"
+stats = "{prefix}/stats"
+[operator.predictor]
+fallbacks = ["linear"]
+[operator.safety]
+max-predictions = 1000000
+variance-limit = 1e9
+force-ramp-ms = 100
+force-limit = 20.0
+[robot.predictor]
+fallbacks = ["linear"]
+[robot.safety]
+max-predictions = 1000000
+variance-limit = 1e9
+force-ramp-ms = 100
+force-limit = 20.0
+[metrics]
+stats-interval-ms = 1000
+log-interval-s = 3600
+"#
+    );
+    Config::parse(&text, std::path::Path::new("bench.toml")).expect("bench config")
+}
+
+/// A forwarder thread: the gateway, or a relay that republishes as is.
+struct Forwarder {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<Option<Summary>>>,
+}
+
+impl Forwarder {
+    fn gateway(config: Config) -> Forwarder {
+        let control = Control::new();
+        let stop = control.stop_flag();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || {
+            let mut gw = Gateway::start(&config).expect("gateway");
+            ready_tx.send(()).expect("ready");
+            let reason = gw.run(&control, &mut |_| {}).expect("run");
+            Some(gw.finish(reason).expect("finish"))
+        });
+        ready_rx.recv().expect("gateway started");
+        Forwarder {
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    fn relay(prefix: &str, spin: bool) -> Forwarder {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let (flag, prefix) = (stop.clone(), prefix.to_owned());
+        let thread = std::thread::spawn(move || {
+            let (node, _, _) =
+                tactile_gatewayd::create_node(&format!("{prefix}-relay")).expect("node");
+            let rx = SampleReceiver::open(&node, &format!("{prefix}/relay/in"), 1024).expect("rx");
+            let tx = SampleSender::open(&node, &format!("{prefix}/relay/out"), 1024).expect("tx");
+            let waitset = WaitSetBuilder::new()
+                .create::<ipc::Service>()
+                .expect("waitset");
+            let _guard = waitset.attach_notification(rx.listener()).expect("attach");
+            ready_tx.send(()).expect("ready");
+            while !flag.load(Ordering::Relaxed) {
+                if !spin {
+                    let _ = waitset.wait_and_process_once_with_timeout(
+                        |_| CallbackProgression::Continue,
+                        Duration::from_millis(50),
+                    );
+                    rx.drain_events();
+                }
+                while let Some(s) = rx.receive().expect("receive") {
+                    tx.send(&s).expect("send");
+                }
+            }
+            None
+        });
+        ready_rx.recv().expect("relay started");
+        Forwarder {
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    fn finish(mut self) -> Option<Summary> {
+        self.stop.store(true, Ordering::Relaxed);
+        self.thread.take().and_then(|t| t.join().ok()).flatten()
+    }
+}
+
+struct Client {
+    tx: SampleSender,
+    rx: SampleReceiver,
+    sequence: AtomicU64,
+    values: Vec<f64>,
+}
+
+impl Client {
+    fn new(node: &Node<ipc::Service>, input: &str, output: &str) -> Client {
+        Client {
+            tx: SampleSender::open(node, input, 1024).expect("tx"),
+            rx: SampleReceiver::open(node, output, 1024).expect("rx"),
+            sequence: AtomicU64::new(0),
+            values: vec![0.01; Schema::paper_default(Side::Operator).len()],
+        }
+    }
+
+    /// One round trip, ns.
+    fn round_trip(&self) -> u64 {
+        let seq = self.sequence.fetch_add(1, Ordering::Relaxed);
+        let sample =
+            Sample::real(Side::Operator, seq, monotonic_ns(), &self.values).expect("sample");
+        let t0 = monotonic_ns();
+        self.tx.send(&sample).expect("send");
+        loop {
+            if let Some(s) = self.rx.receive().expect("receive")
+                && s.sequence == seq
+            {
+                return monotonic_ns() - t0;
+            }
+            std::hint::spin_loop();
+        }
+    }
+}
+
+fn percentiles(label: &str, h: &Histogram<u64>) -> (f64, f64) {
+    let (p50, p99) = (
+        h.value_at_quantile(0.5) as f64 / 1e3,
+        h.value_at_quantile(0.99) as f64 / 1e3,
+    );
+    println!(
+        "{label}: p50 {p50:.2} us  p99 {p99:.2} us  (n = {})",
+        h.len()
+    );
+    (p50, p99)
+}
+
+const ROUND_TRIPS: usize = 20_000;
+
+fn pass_through(c: &mut Criterion) {
+    for wait in ["spin", "event"] {
+        let prefix = format!("bench{}-{wait}", std::process::id());
+        let (node, _, _) =
+            tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
+        let gateway = Forwarder::gateway(config(&prefix, wait));
+        let relay = Forwarder::relay(&prefix, wait == "spin");
+        let via_gateway = Client::new(
+            &node,
+            &format!("{prefix}/operator/in"),
+            &format!("{prefix}/operator/out"),
+        );
+        let via_relay = Client::new(
+            &node,
+            &format!("{prefix}/relay/in"),
+            &format!("{prefix}/relay/out"),
+        );
+        // Warm both paths (the gateway's session starts with its first sample).
+        for _ in 0..2000 {
+            via_gateway.round_trip();
+            via_relay.round_trip();
+        }
+        let mut hg = Histogram::<u64>::new(3).expect("hist");
+        let mut hr = Histogram::<u64>::new(3).expect("hist");
+        // Interleaved so that both paths see the same machine noise.
+        for _ in 0..ROUND_TRIPS {
+            hg.record(via_gateway.round_trip()).expect("record");
+            hr.record(via_relay.round_trip()).expect("record");
+        }
+        let (g50, g99) = percentiles(&format!("[{wait}] gateway round trip"), &hg);
+        let (r50, r99) = percentiles(&format!("[{wait}] relay round trip  "), &hr);
+        println!(
+            "[{wait}] added by the gateway: p50 {:.2} us  p99 {:.2} us (targets when spinning: 5 / 20 us)",
+            g50 - r50,
+            g99 - r99
+        );
+
+        let mut group = c.benchmark_group(format!("gateway_pass_through_{wait}"));
+        group.bench_function("gateway", |b| {
+            b.iter_custom(|iters| {
+                Duration::from_nanos((0..iters).map(|_| via_gateway.round_trip()).sum())
+            })
+        });
+        group.bench_function("relay", |b| {
+            b.iter_custom(|iters| {
+                Duration::from_nanos((0..iters).map(|_| via_relay.round_trip()).sum())
+            })
+        });
+        group.finish();
+        drop((via_gateway, via_relay));
+        relay.finish();
+        gateway.finish();
+    }
+}
+
+/// Sends at the real 1 kHz rate, leaving out every fifth sample, and reads
+/// the gateway's own deadline-to-publication histogram.
+fn missed_deadline(_c: &mut Criterion) {
+    for wait in ["spin", "event"] {
+        let prefix = format!("bench{}-miss-{wait}", std::process::id());
+        let (node, _, _) =
+            tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
+        let gateway = Forwarder::gateway(config(&prefix, wait));
+        let client = Client::new(
+            &node,
+            &format!("{prefix}/operator/in"),
+            &format!("{prefix}/operator/out"),
+        );
+        let t0 = monotonic_ns() + 1_000_000;
+        let values = client.values.clone();
+        for k in 0..5000u64 {
+            while monotonic_ns() < t0 + k * 1_000_000 {
+                while client.rx.receive().expect("receive").is_some() {}
+                std::hint::spin_loop();
+            }
+            if k % 5 != 4 {
+                let s = Sample::real(Side::Operator, k, monotonic_ns(), &values).expect("sample");
+                client.tx.send(&s).expect("send");
+            }
+        }
+        let summary = gateway.finish().expect("summary");
+        let d = &summary.stats.directions[0];
+        println!(
+            "[{wait}] missed deadline -> substitute published: p50 {:.2} us  p99 {:.2} us  max {:.2} us over {} substitutes (target p99 <= 50 us)",
+            d.substitution_delay_p50_ns as f64 / 1e3,
+            d.substitution_delay_p99_ns as f64 / 1e3,
+            d.substitution_delay_max_ns as f64 / 1e3,
+            d.substituted
+        );
+    }
+}
+
+/// Resident memory of a `gatewayd` process (the release binary next to this
+/// bench's directory), from /proc after it has run for a second.
+fn resident_memory(_c: &mut Criterion) {
+    let Ok(exe) = std::env::current_exe() else {
+        return;
+    };
+    let Some(bin) = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .map(|d| d.join("gatewayd"))
+    else {
+        return;
+    };
+    if !bin.is_file() {
+        println!(
+            "gatewayd RSS: skipped, {} not built (cargo build --release -p tactile-gatewayd)",
+            bin.display()
+        );
+        return;
+    }
+    let edge = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../edge.toml");
+    let dir = std::env::temp_dir().join(format!("gatewayd-rss-{}", std::process::id()));
+    let _ = std::fs::create_dir_all(&dir);
+    let text = std::fs::read_to_string(&edge)
+        .expect("edge.toml")
+        .replace("tactile/", &format!("rss{}/", std::process::id()))
+        .replace("enabled = true", "enabled = false")
+        .replace(
+            "\"models/",
+            &format!("\"{}/../models/", env!("CARGO_MANIFEST_DIR")),
+        );
+    let cfg = dir.join("edge.toml");
+    std::fs::write(&cfg, text).expect("config");
+    let mut child = std::process::Command::new(&bin)
+        .arg("--config")
+        .arg(&cfg)
+        .spawn()
+        .expect("gatewayd");
+    std::thread::sleep(Duration::from_secs(2));
+    let status =
+        std::fs::read_to_string(format!("/proc/{}/status", child.id())).unwrap_or_default();
+    for line in status.lines().filter(|l| {
+        l.starts_with("VmRSS")
+            || l.starts_with("RssAnon")
+            || l.starts_with("RssFile")
+            || l.starts_with("RssShmem")
+    }) {
+        println!("gatewayd {line} (target VmRSS <= 50 MB)");
+    }
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let _ = child.wait();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    targets = pass_through, missed_deadline, resident_memory
+}
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
