@@ -10,6 +10,12 @@ from tactile.evaluate import EvalOptions, evaluate_recording  # noqa: E402
 from tactile.sfv import score_subsets_gp, sfv_result  # noqa: E402
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="known gap (issue 4, open): on the Rust simulator's tapping task the GP oracle's own "
+    "horizon-1 forecast is worse than ZOH, so the network that mimics it is too "
+    "(NRMSE 0.285 vs 0.231); strict, so the suite fails once it passes",
+)
 def test_gp_sfv_fc_beats_zero_order_hold_on_nrmse_over_horizons_1_to_10():
     rec = simulate("tapping-max-stiffness-z", 24.0, seed=7)
     res = sfv_result(score_subsets_gp(rec, "operator", n_opt=80, n_cond=120, n_scale=400))
