@@ -793,7 +793,7 @@ impl Resolver<'_> {
                 "needs a bundle or at least one fallback",
             ));
         }
-        if !(p.variance_bound > 0.0) {
+        if p.variance_bound.is_nan() || p.variance_bound <= 0.0 {
             return Err(self.invalid(
                 &field("predictor.variance-bound"),
                 "must be positive (or inf)",

@@ -592,6 +592,7 @@ impl Direction {
         self.store(seq, OutStatus::Real, &out);
     }
 
+    #[allow(clippy::field_reassign_with_default)]
     fn substitute(&mut self, now_ns: u64, seq: u64, sink: &mut impl DirectionSink) {
         let n = self.channels;
         let predicted =
@@ -610,7 +611,7 @@ impl Direction {
             Some(SafetyReason::TooManyPredictions)
         } else if self.variance[..n]
             .iter()
-            .any(|v| !(*v <= self.params.variance_limit))
+            .any(|v| v.is_nan() || *v > self.params.variance_limit)
         {
             Some(SafetyReason::UncertaintyGate)
         } else {

@@ -490,7 +490,10 @@ impl State {
     }
 }
 
-fn spawn_reload(config: &Config) -> Receiver<Result<[Box<dyn Predictor>; 2], BuildError>> {
+/// Predictors rebuilt off the forwarding thread on SIGHUP.
+type Rebuilt = Result<[Box<dyn Predictor>; 2], BuildError>;
+
+fn spawn_reload(config: &Config) -> Receiver<Rebuilt> {
     let (tx, rx) = std::sync::mpsc::channel();
     let config = config.clone();
     std::thread::spawn(move || {
@@ -505,7 +508,7 @@ struct Housekeeping {
     next_log_ns: u64,
     stats_ns: u64,
     log_ns: u64,
-    reload: Option<Receiver<Result<[Box<dyn Predictor>; 2], BuildError>>>,
+    reload: Option<Receiver<Rebuilt>>,
 }
 
 impl Housekeeping {

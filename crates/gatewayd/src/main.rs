@@ -215,7 +215,6 @@ fn run_demo(
         }
     };
     let reason = gateway.run(control, &mut on_stats)?;
-    drop(on_stats);
     let mut failures = Vec::new();
     for (side, child) in &mut peers.0 {
         if reason == ExitReason::Signal {

@@ -300,7 +300,7 @@ impl StatsSnapshot {
     /// Prometheus text exposition format, version 0.0.4.
     pub fn prometheus(&self) -> String {
         let mut out = String::new();
-        let counters: [(&str, &str, fn(&DirectionStats) -> u64); 11] = [
+        let counters: [Counter; 11] = [
             ("received", "Samples received, valid or not", |d| d.received),
             (
                 "on_time",
@@ -363,7 +363,7 @@ impl StatsSnapshot {
                 );
             }
         }
-        let gauges: [(&str, &str, fn(&DirectionStats) -> (u64, u64)); 3] = [
+        let gauges: [Gauge; 3] = [
             (
                 "residence_seconds",
                 "Real sample arrival to publication, reorder wait included",
@@ -434,6 +434,15 @@ impl StatsSnapshot {
         out
     }
 }
+
+/// A counter: name, help, reader.
+type Counter = (&'static str, &'static str, fn(&DirectionStats) -> u64);
+/// A p50/p99 gauge pair: name, help, reader.
+type Gauge = (
+    &'static str,
+    &'static str,
+    fn(&DirectionStats) -> (u64, u64),
+);
 
 /// Serves the latest Prometheus text on a loopback address.
 ///

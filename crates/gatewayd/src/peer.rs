@@ -258,11 +258,16 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
                 report.impaired += 1;
                 continue;
             }
-            let malformed =
-                k >= imp.clean_start && opts.malformed_every.is_some_and(|m| (k + 1) % m == 0);
+            let malformed = k >= imp.clean_start
+                && opts
+                    .malformed_every
+                    .is_some_and(|m| (k + 1).is_multiple_of(m));
             let send_at = gen_ns + (delay * 1e3) as u64;
             queue.push(Reverse((send_at, k, u8::from(malformed))));
-            if opts.duplicate_every.is_some_and(|m| (k + 1) % m == 0) {
+            if opts
+                .duplicate_every
+                .is_some_and(|m| (k + 1).is_multiple_of(m))
+            {
                 queue.push(Reverse((send_at + period_ns / 2, k, 0)));
             }
         }

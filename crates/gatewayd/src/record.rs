@@ -60,6 +60,7 @@ impl SampleTopic {
 }
 
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // Samples dominate; boxing them would allocate per record.
 enum Record {
     Sample {
         topic: SampleTopic,

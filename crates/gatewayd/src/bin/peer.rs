@@ -68,7 +68,7 @@ struct Cli {
     /// Write the generated samples (before impairment) to this .npy file.
     #[arg(long)]
     record_sent: Option<PathBuf>,
-    /// iceoryx2 node name (default: tactile-peer-<side>).
+    /// iceoryx2 node name (default: `tactile-peer-SIDE`).
     #[arg(long)]
     node_name: Option<String>,
 }
