@@ -44,7 +44,9 @@ doc:
 	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 
 .PHONY: cargo-test
-cargo-test:
+# The venv comes first: the signal crate's recording test decodes our MCAP files
+# with the Python `mcap` package, and CI=true makes it required.
+cargo-test: venv
 	cargo test --workspace --locked
 
 .PHONY: wheel
@@ -59,7 +61,7 @@ pytest: wheel
 	if [ -d py/tests ]; then $(VPY) -m pytest -q py/tests; fi
 
 .PHONY: test
-test: lint doc cargo-test pytest
+test: venv lint doc cargo-test pytest
 
 .PHONY: bench
 bench:
