@@ -1,1 +1,80 @@
-//! tactile-predictor (under construction)
+//! tactile-predictor: predictors of a side's next samples behind one
+//! [`Predictor`] trait — zero-order hold, linear extrapolation, the online
+//! Gaussian process, and ONNX networks from a model bundle (FC, ResNet on a
+//! window; LSTM streaming) — plus a [`FallbackChain`] with an uncertainty
+//! gate and the gateway's [`PredictorSpec`].
+//!
+//! # History
+//!
+//! A predictor holds consecutive samples `s(n−m+1) … s(n)` of one side,
+//! each real or *provisional* (its own prediction for a sample that missed
+//! its deadline). `predict_next` returns `ŝ(n+1)` with a per-channel
+//! variance and appends it as provisional; `correct` puts a late true
+//! sample in its place; `forecast(k)` returns `ŝ(n+1) … ŝ(n+k)` without
+//! changing anything and equals `k` consecutive `predict_next` calls.
+//!
+//! # The predictors
+//!
+//! * [`ZeroOrderHold`]: `ŝ(n+k) = s(n)`, variance `k σ₁²` (random walk);
+//! * [`LinearExtrapolation`]: `ŝ(n+k) = s(n) + k (s(n) − s(n−1))`,
+//!   variance `σ₂² k(k+1)(2k+1)/6` (integrated random walk); `σ₁²`, `σ₂²`
+//!   are mean squared first and second differences of recent real samples,
+//!   `k` counts from the newest real sample;
+//! * [`OnlineGpPredictor`]: the GP posterior (paper eqs. 3–4)
+//!   `μ* = k*ᵀ (K + σ²I)⁻¹ Y`, `σ*² = k** − k*ᵀ (K + σ²I)⁻¹ k*` over a
+//!   sliding window of pairs (last `W` samples → next sample), updated in
+//!   O(n²) per sample;
+//! * [`OnnxPredictor`]: a network predicting `H` steps as mean and log
+//!   variance, `y = μ_out + σ_out m`, `var = σ_out² exp(log_var)`.
+//!
+//! # Example
+//!
+//! ```
+//! use tactile_predictor::{Predictor, PredictorSpec, build};
+//! use tactile_signal::{Schema, Side};
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let schema = Schema::one_dof(Side::Operator);
+//! let spec: PredictorSpec = toml::from_str(
+//!     r#"
+//!     kind = "chain"
+//!     variance-bound = 1.0
+//!     members = [{ kind = "linear" }, { kind = "zoh" }]
+//!     "#,
+//! )?;
+//! let mut predictor = build(&spec, &schema)?;
+//! for seq in 0..5 {
+//!     let t = seq as f64;
+//!     predictor.observe(seq, &[t, 1.0, 0.0])?;
+//! }
+//! let (mut mean, mut variance) = ([0.0; 3], [0.0; 3]);
+//! predictor.predict_next(5, &mut mean, &mut variance)?;
+//! assert_eq!(mean, [5.0, 1.0, 0.0]);
+//! // The sample arrives late after all: it replaces the prediction.
+//! predictor.correct(5, &[5.5, 1.0, 0.0])?;
+//! # Ok(())
+//! # }
+//! ```
+#![deny(missing_docs)]
+
+mod bundle;
+mod chain;
+mod error;
+mod extrapolate;
+mod gp;
+mod history;
+mod onnx;
+mod predict;
+mod spec;
+
+pub use bundle::{
+    Architecture, BUNDLE_FORMAT_VERSION, Bundle, BundleMetadata, Golden, GoldenCase, LstmShape,
+    Normalisation, Training,
+};
+pub use chain::{FallbackChain, VarianceBound};
+pub use error::{BundleError, PredictError};
+pub use extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHold};
+pub use gp::{GpConfig, OnlineGpPredictor, RefitMode};
+pub use onnx::{LSTM_REPLAY, OnnxPredictor};
+pub use predict::Predictor;
+pub use spec::{GpSpec, PredictorSpec, build};

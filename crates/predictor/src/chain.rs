@@ -1,0 +1,350 @@
+use serde::{Deserialize, Serialize};
+use tactile_signal::PredictorId;
+
+use crate::error::PredictError;
+use crate::history::{History, check_buffer};
+use crate::predict::Predictor;
+
+/// The uncertainty gate's bound on the predictive variance.
+///
+/// A member's prediction passes when `variance[c] / bound[c] <= 1` for every
+/// channel `c` (and every step of a forecast); a NaN variance never passes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum VarianceBound {
+    /// The same bound for every channel, in squared channel units.
+    Scalar(f64),
+    /// One bound per channel in schema order, in squared channel units.
+    PerChannel(Vec<f64>),
+}
+
+impl VarianceBound {
+    fn check(&self, channels: usize) -> Result<(), PredictError> {
+        let invalid = |field: String, message: &str| PredictError::Config {
+            field,
+            message: message.into(),
+        };
+        match self {
+            VarianceBound::Scalar(b) if !(b.is_finite() && *b > 0.0) => Err(invalid(
+                "variance-bound".into(),
+                "must be a finite number > 0",
+            )),
+            VarianceBound::PerChannel(b) if b.len() != channels => Err(PredictError::Config {
+                field: "variance-bound".into(),
+                message: format!(
+                    "has {} entries, the schema has {channels} channels",
+                    b.len()
+                ),
+            }),
+            VarianceBound::PerChannel(b) => {
+                match b.iter().position(|b| !(b.is_finite() && *b > 0.0)) {
+                    Some(i) => Err(invalid(
+                        format!("variance-bound[{i}]"),
+                        "must be a finite number > 0",
+                    )),
+                    None => Ok(()),
+                }
+            }
+            VarianceBound::Scalar(_) => Ok(()),
+        }
+    }
+
+    /// The largest `variance[c] / bound[c]` over the rows of `variance`
+    /// (`channels` values each); NaN maps to infinity.
+    pub fn ratio(&self, variance: &[f64], channels: usize) -> f64 {
+        let mut worst = 0.0_f64;
+        for (i, &v) in variance.iter().enumerate() {
+            let bound = match self {
+                VarianceBound::Scalar(b) => *b,
+                VarianceBound::PerChannel(b) => b[i % channels],
+            };
+            let r = v / bound;
+            worst = if r.is_nan() {
+                f64::INFINITY
+            } else {
+                worst.max(r)
+            };
+        }
+        worst
+    }
+}
+
+/// Members in order of preference behind an uncertainty gate, itself a [`Predictor`].
+///
+/// Every member sees every observation and correction and keeps its own
+/// provisional predictions, so each stays what it would be alone. A
+/// prediction comes from the first member whose variance passes the gate
+/// ([`VarianceBound`]) and that has enough history; the last member's is
+/// used when none passes. [`last_source`](FallbackChain::last_source) and
+/// [`id`](Predictor::id) name the member that produced the latest
+/// prediction, [`last_ratio`](FallbackChain::last_ratio) its gate ratio.
+pub struct FallbackChain {
+    members: Vec<Box<dyn Predictor>>,
+    bound: VarianceBound,
+    channels: usize,
+    /// Sequence numbers and provisional flags (no values) to refuse bad calls
+    /// before any member changes.
+    ledger: History,
+    /// Members whose history fell out of step (a failed prediction); they
+    /// restart from the next real sample.
+    stale: Vec<bool>,
+    scratch_mean: Vec<f64>,
+    scratch_variance: Vec<f64>,
+    last_source: usize,
+    last_ratio: f64,
+}
+
+impl std::fmt::Debug for FallbackChain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FallbackChain")
+            .field(
+                "members",
+                &self.members.iter().map(|m| m.id()).collect::<Vec<_>>(),
+            )
+            .field("bound", &self.bound)
+            .field("last_source", &self.last_source())
+            .finish()
+    }
+}
+
+/// Corrections the chain can still route to its members: a provisional flag is
+/// one byte per sample, so a long memory is cheap.
+const LEDGER_CAPACITY: usize = 1 << 16;
+
+impl FallbackChain {
+    /// A chain over `members` (at least one, all with the same channel count).
+    pub fn new(
+        members: Vec<Box<dyn Predictor>>,
+        bound: VarianceBound,
+    ) -> Result<FallbackChain, PredictError> {
+        let Some(first) = members.first() else {
+            return Err(PredictError::Config {
+                field: "members".into(),
+                message: "a fallback chain needs at least one member".into(),
+            });
+        };
+        let channels = first.channels();
+        if let Some(i) = members.iter().position(|m| m.channels() != channels) {
+            return Err(PredictError::Config {
+                field: format!("members[{i}]"),
+                message: format!(
+                    "predicts {} channels, members[0] predicts {channels}",
+                    members[i].channels()
+                ),
+            });
+        }
+        bound.check(channels)?;
+        let stale = vec![false; members.len()];
+        Ok(FallbackChain {
+            members,
+            bound,
+            channels,
+            ledger: History::new(0, LEDGER_CAPACITY),
+            stale,
+            scratch_mean: vec![0.0; channels],
+            scratch_variance: vec![0.0; channels],
+            last_source: 0,
+            last_ratio: 0.0,
+        })
+    }
+
+    /// The member that produced the latest prediction or forecast (the first
+    /// member before any).
+    pub fn last_source(&self) -> PredictorId {
+        self.members[self.last_source].id()
+    }
+
+    /// Index in the chain of the member that produced the latest prediction.
+    pub fn last_source_index(&self) -> usize {
+        self.last_source
+    }
+
+    /// The gate ratio (largest variance / bound) of the latest prediction;
+    /// above 1 means no member passed the gate.
+    pub fn last_ratio(&self) -> f64 {
+        self.last_ratio
+    }
+
+    /// The members, in order of preference.
+    pub fn members(&self) -> &[Box<dyn Predictor>] {
+        &self.members
+    }
+
+    fn check_values(&self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+        if values.len() != self.channels {
+            return Err(PredictError::ChannelCount {
+                expected: self.channels,
+                found: values.len(),
+            });
+        }
+        if let Some((channel, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(PredictError::NonFinite {
+                seq,
+                channel,
+                value,
+            });
+        }
+        Ok(())
+    }
+
+    /// Whether an error means the member cannot predict yet or right now, as
+    /// opposed to a bad call that every member would refuse.
+    fn member_cannot_predict(error: &PredictError) -> bool {
+        matches!(
+            error,
+            PredictError::NotEnoughHistory { .. }
+                | PredictError::Inference { .. }
+                | PredictError::Gp(_)
+        )
+    }
+}
+
+impl Predictor for FallbackChain {
+    fn id(&self) -> PredictorId {
+        self.last_source()
+    }
+
+    fn channels(&self) -> usize {
+        self.channels
+    }
+
+    fn observe(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+        self.check_values(seq, values)?;
+        self.ledger.check_next(seq)?;
+        self.ledger.push(seq, &[], false);
+        for (member, stale) in self.members.iter_mut().zip(&mut self.stale) {
+            if *stale {
+                member.reset();
+                *stale = false;
+            }
+            if member.observe(seq, values).is_err() {
+                *stale = true;
+            }
+        }
+        Ok(())
+    }
+
+    fn predict_next(
+        &mut self,
+        seq: u64,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        let n = self.channels;
+        check_buffer("mean", mean, n)?;
+        check_buffer("variance", variance, n)?;
+        self.ledger.check_next(seq)?;
+        let mut chosen: Option<(usize, f64)> = None;
+        let mut last_error = None;
+        let count = self.members.len();
+        for i in 0..count {
+            if self.stale[i] {
+                continue;
+            }
+            let (m, v) = (&mut self.scratch_mean, &mut self.scratch_variance);
+            match self.members[i].predict_next(seq, m, v) {
+                Ok(()) => {
+                    let ratio = self.bound.ratio(&v[..n], n);
+                    let take = match chosen {
+                        None => true,
+                        // Keep the first member that passes; until one does,
+                        // the latest that predicted (the chain's last resort).
+                        Some((_, r)) => r > 1.0,
+                    };
+                    if take {
+                        mean[..n].copy_from_slice(&m[..n]);
+                        variance[..n].copy_from_slice(&v[..n]);
+                        chosen = Some((i, ratio));
+                    }
+                }
+                Err(e) if Self::member_cannot_predict(&e) => {
+                    self.stale[i] = true;
+                    last_error = Some(e);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        match chosen {
+            Some((i, ratio)) => {
+                self.ledger.push(seq, &[], true);
+                self.last_source = i;
+                self.last_ratio = ratio;
+                Ok(())
+            }
+            None => Err(last_error.unwrap_or(PredictError::NotEnoughHistory {
+                predictor: "fallback chain",
+                needed: 1,
+                have: 0,
+            })),
+        }
+    }
+
+    fn forecast(
+        &mut self,
+        steps: usize,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        let len = steps * self.channels;
+        check_buffer("mean", mean, len)?;
+        check_buffer("variance", variance, len)?;
+        if self.scratch_mean.len() < len {
+            self.scratch_mean.resize(len, 0.0);
+            self.scratch_variance.resize(len, 0.0);
+        }
+        let mut chosen: Option<(usize, f64)> = None;
+        let mut last_error = None;
+        for i in 0..self.members.len() {
+            if self.stale[i] {
+                continue;
+            }
+            let (m, v) = (&mut self.scratch_mean, &mut self.scratch_variance);
+            match self.members[i].forecast(steps, m, v) {
+                Ok(()) => {
+                    let ratio = self.bound.ratio(&v[..len], self.channels);
+                    mean[..len].copy_from_slice(&m[..len]);
+                    variance[..len].copy_from_slice(&v[..len]);
+                    chosen = Some((i, ratio));
+                    if ratio <= 1.0 {
+                        break;
+                    }
+                }
+                Err(e) if Self::member_cannot_predict(&e) => last_error = Some(e),
+                Err(e) => return Err(e),
+            }
+        }
+        match chosen {
+            Some((i, ratio)) => {
+                self.last_source = i;
+                self.last_ratio = ratio;
+                Ok(())
+            }
+            None => Err(last_error.unwrap_or(PredictError::NotEnoughHistory {
+                predictor: "fallback chain",
+                needed: 1,
+                have: 0,
+            })),
+        }
+    }
+
+    fn correct(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+        self.check_values(seq, values)?;
+        self.ledger.correct(seq, &[])?;
+        for (member, stale) in self.members.iter_mut().zip(&mut self.stale) {
+            if !*stale && member.correct(seq, values).is_err() {
+                *stale = true;
+            }
+        }
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        self.ledger.clear();
+        for member in &mut self.members {
+            member.reset();
+        }
+        self.stale.iter_mut().for_each(|s| *s = false);
+        self.last_source = 0;
+        self.last_ratio = 0.0;
+    }
+}

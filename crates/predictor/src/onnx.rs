@@ -1,0 +1,584 @@
+use std::collections::VecDeque;
+use std::path::Path;
+
+use tactile_signal::{PredictorId, Schema};
+use tract_onnx::prelude::*;
+
+use crate::bundle::{Architecture, Bundle, LstmShape, Normalisation, Ports};
+use crate::error::{PredictError, tract_message};
+use crate::history::{Corrected, History, check_buffer};
+use crate::predict::Predictor;
+
+/// Samples an LSTM predictor keeps to replay after a late correction.
+pub const LSTM_REPLAY: usize = 32;
+
+/// The optimised network of a bundle with its reusable input tensor: the
+/// part of the hot path that talks to tract.
+///
+/// What still allocates per call: tract's plan allocates each intermediate
+/// and output tensor (an `Arc<Tensor>` each) and its per-turn value table;
+/// the input tensor is refilled in place whenever tract has released it,
+/// which it does at the end of every run.
+pub(crate) struct Network {
+    state: TypedSimpleState,
+    ports: Ports,
+    lstm: Option<LstmShape>,
+    input_shape: Vec<usize>,
+    input: Arc<Tensor>,
+    zero_state: TValue,
+    normalisation: Normalisation,
+    horizon: usize,
+    n_out: usize,
+}
+
+impl std::fmt::Debug for Network {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Network")
+            .field("input_shape", &self.input_shape)
+            .field("lstm", &self.lstm)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Network {
+    pub(crate) fn new(bundle: &Bundle) -> Result<Network, String> {
+        let m = bundle.metadata();
+        let state = bundle.plan.spawn().map_err(|e| tract_message(&e))?;
+        let steps = if m.architecture.is_windowed() {
+            m.window
+        } else {
+            1
+        };
+        let input_shape = vec![1, steps, m.input_channels.len()];
+        let input = Arc::new(Tensor::zero::<f32>(&input_shape).map_err(|e| tract_message(&e))?);
+        let state_shape = m.lstm.map(|s| [s.layers, 1, s.hidden]).unwrap_or([1, 1, 1]);
+        let zero_state: TValue = Tensor::zero::<f32>(&state_shape)
+            .map_err(|e| tract_message(&e))?
+            .into();
+        Ok(Network {
+            state,
+            ports: bundle.ports,
+            lstm: m.lstm,
+            input_shape,
+            input,
+            zero_state,
+            normalisation: m.normalisation.clone(),
+            horizon: m.horizon,
+            n_out: m.output_channels.len(),
+        })
+    }
+
+    /// Writes the normalised `rows` (selecting `columns` of each) into the input tensor.
+    fn fill<'a>(
+        &mut self,
+        rows: impl Iterator<Item = &'a [f64]>,
+        columns: &[usize],
+    ) -> Result<(), String> {
+        if Arc::get_mut(&mut self.input).is_none() {
+            // tract kept a reference (it never does after a completed run);
+            // give it up rather than write into a shared tensor.
+            self.input =
+                Arc::new(Tensor::zero::<f32>(&self.input_shape).map_err(|e| tract_message(&e))?);
+        }
+        let tensor = Arc::get_mut(&mut self.input).ok_or("input tensor is shared")?;
+        let mut view = tensor
+            .try_as_plain_ram_mut()
+            .map_err(|e| tract_message(&e))?;
+        let slice = view.as_slice_mut::<f32>().map_err(|e| tract_message(&e))?;
+        let n_in = columns.len();
+        let (mean, std) = (
+            &self.normalisation.input_mean,
+            &self.normalisation.input_std,
+        );
+        let mut written = 0;
+        for (r, row) in rows.enumerate() {
+            for (i, &c) in columns.iter().enumerate() {
+                slice[r * n_in + i] = ((row[c] - mean[i]) / std[i]) as f32;
+            }
+            written += 1;
+        }
+        if written * n_in != slice.len() {
+            return Err(format!(
+                "filled {written} input rows, the network takes {}",
+                slice.len() / n_in.max(1)
+            ));
+        }
+        Ok(())
+    }
+
+    /// De-normalises the outputs (output channel order, `horizon × n_out`).
+    fn read_outputs(
+        &self,
+        outputs: &TVec<TValue>,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), String> {
+        let view = |ix: usize| -> Result<&[f32], String> {
+            let t = outputs.get(ix).ok_or("missing output")?;
+            t.as_plain_ram()
+                .ok_or("output is not a plain tensor")?
+                .as_slice::<f32>()
+                .map_err(|e| tract_message(&e))
+        };
+        let (mu, log_var) = (view(self.ports.mean)?, view(self.ports.log_var)?);
+        let len = self.horizon * self.n_out;
+        if mu.len() != len || log_var.len() != len {
+            return Err(format!("outputs have {} values, expected {len}", mu.len()));
+        }
+        let (om, os) = (
+            &self.normalisation.output_mean,
+            &self.normalisation.output_std,
+        );
+        for k in 0..len {
+            let c = k % self.n_out;
+            mean[k] = om[c] + os[c] * f64::from(mu[k]);
+            variance[k] = os[c] * os[c] * f64::from(log_var[k]).exp();
+        }
+        Ok(())
+    }
+
+    /// Runs a window network on `rows` (full rows, `columns` selected).
+    fn run_window<'a>(
+        &mut self,
+        rows: impl Iterator<Item = &'a [f64]>,
+        columns: &[usize],
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), String> {
+        self.fill(rows, columns)?;
+        let outputs = self
+            .state
+            .run(tvec![TValue::from_const(Arc::clone(&self.input))])
+            .map_err(|e| tract_message(&e))?;
+        self.read_outputs(&outputs, mean, variance)
+    }
+
+    /// Feeds one sample to the LSTM from state `(h, c)`; returns the new state.
+    fn step(
+        &mut self,
+        row: &[f64],
+        columns: &[usize],
+        from: (&TValue, &TValue),
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(TValue, TValue), String> {
+        self.fill(std::iter::once(row), columns)?;
+        let p = self.ports;
+        let mut slots: [Option<TValue>; 3] = [None, None, None];
+        slots[p.input] = Some(TValue::from_const(Arc::clone(&self.input)));
+        slots[p.h0] = Some(from.0.clone());
+        slots[p.c0] = Some(from.1.clone());
+        let inputs: TVec<TValue> = slots.into_iter().flatten().collect();
+        let outputs = self.state.run(inputs).map_err(|e| tract_message(&e))?;
+        self.read_outputs(&outputs, mean, variance)?;
+        let h = outputs.get(p.h1).ok_or("missing output h1")?.clone();
+        let c = outputs.get(p.c1).ok_or("missing output c1")?.clone();
+        Ok((h, c))
+    }
+
+    /// Runs raw input rows (already in input channel order) the way the
+    /// golden cases are defined: one window, or LSTM steps from the zero state.
+    pub(crate) fn run_rows<'a>(
+        &mut self,
+        rows: impl ExactSizeIterator<Item = &'a [f64]>,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), String> {
+        let columns: Vec<usize> = (0..self.normalisation.input_mean.len()).collect();
+        if self.lstm.is_none() {
+            return self.run_window(rows, &columns, mean, variance);
+        }
+        let (mut h, mut c) = (self.zero_state.clone(), self.zero_state.clone());
+        for row in rows {
+            (h, c) = self.step(row, &columns, (&h, &c), mean, variance)?;
+        }
+        Ok(())
+    }
+}
+
+/// The forecast a network made from the history ending at sample `seq`:
+/// `horizon` rows in schema order.
+#[derive(Debug, Clone)]
+struct Anchor {
+    seq: u64,
+    mean: Vec<f64>,
+    variance: Vec<f64>,
+}
+
+/// LSTM state after feeding one sample, and how many provisional samples
+/// ended the history then.
+#[derive(Debug, Clone)]
+struct Checkpoint {
+    h: TValue,
+    c: TValue,
+    tail: u64,
+}
+
+/// Everything that changes as samples arrive; cloned and restored around a
+/// forecast, which therefore equals consecutive `predict_next` calls.
+#[derive(Debug, Clone)]
+struct Progress {
+    history: History,
+    anchor: Option<Anchor>,
+    /// LSTM only: state after each history sample, plus the one before the
+    /// oldest; front is the oldest.
+    checkpoints: VecDeque<Checkpoint>,
+    /// LSTM only: sequence number of the sample `checkpoints[0]` follows.
+    first_checkpoint_seq: u64,
+}
+
+/// A network from a model bundle behind the [`Predictor`] interface.
+///
+/// Predictions follow the evaluation protocol: the network forecasts
+/// `horizon` samples from the history ending at an *anchor*, the newest real
+/// sample; the `k`-th provisional sample after it is row `k` of that
+/// forecast (mean and variance straight from the network). Once `horizon`
+/// provisional samples have been used, the newest provisional sample
+/// becomes the anchor and the network forecasts again from a history that
+/// includes its own predictions.
+///
+/// FC and ResNet run on the window of the `window` samples ending at the
+/// anchor, when a prediction needs it. The LSTM is streaming: every sample,
+/// real or provisional, is fed once as it enters the history, carrying `h`
+/// and `c`; its output at the anchor is the forecast. A late correction
+/// restores the state saved before the corrected sample and replays the
+/// history after it (at most [`LSTM_REPLAY`] steps), so the state always
+/// equals the network run from the zero state over the corrected history.
+/// (The LSTM was trained on windows from the zero state; carried over a long
+/// stream its state is whatever the network makes of the whole stream.)
+///
+/// **Allocation on the hot path.** The input tensor is allocated once and
+/// refilled in place; predictions are copied out of a preallocated
+/// forecast. tract still allocates, per network run, each intermediate and
+/// output tensor and its per-run value table; between runs of a window
+/// network, `predict_next` copies a row and allocates nothing. `forecast`
+/// and `correct` copy the predictor's state (history, forecast, LSTM
+/// checkpoints) so that they can restore it.
+#[derive(Debug)]
+pub struct OnnxPredictor {
+    id: PredictorId,
+    architecture: Architecture,
+    network: Network,
+    input_columns: Vec<usize>,
+    output_columns: Vec<usize>,
+    channels: usize,
+    window: usize,
+    horizon: usize,
+    progress: Progress,
+    first_seq: Option<u64>,
+    out_mean: Vec<f64>,
+    out_variance: Vec<f64>,
+}
+
+impl OnnxPredictor {
+    /// Loads and validates the bundle in `dir` ([`Bundle::load`]) for `schema`.
+    pub fn load(dir: impl AsRef<Path>, schema: &Schema) -> Result<OnnxPredictor, PredictError> {
+        OnnxPredictor::new(&Bundle::load(dir, schema)?)
+    }
+
+    /// A predictor running `bundle`'s network.
+    pub fn new(bundle: &Bundle) -> Result<OnnxPredictor, PredictError> {
+        let m = bundle.metadata();
+        let network =
+            Network::new(bundle).map_err(|message| PredictError::Inference { message })?;
+        let channels = bundle.output_columns().len();
+        let capacity = match m.architecture {
+            Architecture::Lstm => LSTM_REPLAY.max(m.horizon),
+            _ => m.window + m.horizon,
+        };
+        let id = match m.architecture {
+            Architecture::Fc => PredictorId::Fc,
+            Architecture::Resnet => PredictorId::ResNet,
+            Architecture::Lstm => PredictorId::Lstm,
+        };
+        let out_len = m.horizon * channels;
+        Ok(OnnxPredictor {
+            id,
+            architecture: m.architecture,
+            network,
+            input_columns: bundle.input_columns().to_vec(),
+            output_columns: bundle.output_columns().to_vec(),
+            channels,
+            window: m.window,
+            horizon: m.horizon,
+            progress: Progress {
+                history: History::new(channels, capacity),
+                anchor: None,
+                checkpoints: VecDeque::with_capacity(capacity + 1),
+                first_checkpoint_seq: 0,
+            },
+            first_seq: None,
+            out_mean: vec![0.0; out_len],
+            out_variance: vec![0.0; out_len],
+        })
+    }
+
+    /// Samples per forecast the network makes.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// Past samples the window network sees (1 for the LSTM).
+    pub fn window(&self) -> usize {
+        self.window
+    }
+
+    fn inference(message: String) -> PredictError {
+        PredictError::Inference { message }
+    }
+
+    /// Copies the network's output-order forecast into an anchor in schema order.
+    fn store_anchor(&mut self, seq: u64) {
+        let (n, h) = (self.channels, self.horizon);
+        let anchor = self.progress.anchor.get_or_insert_with(|| Anchor {
+            seq,
+            mean: vec![0.0; n * h],
+            variance: vec![0.0; n * h],
+        });
+        anchor.seq = seq;
+        for step in 0..h {
+            for (j, &col) in self.output_columns.iter().enumerate() {
+                anchor.mean[step * n + col] = self.out_mean[step * n + j];
+                anchor.variance[step * n + col] = self.out_variance[step * n + j];
+            }
+        }
+    }
+
+    /// LSTM: feeds sample `seq` (about to enter the history, followed by
+    /// `tail` provisional samples counting itself) from the newest state;
+    /// returns the state, the forecast left in `out_*`.
+    fn feed(&mut self, seq: u64, values: &[f64]) -> Result<(TValue, TValue), PredictError> {
+        let (h, c) = match self.progress.checkpoints.back() {
+            Some(last) => (last.h.clone(), last.c.clone()),
+            None => {
+                self.progress.first_checkpoint_seq = seq;
+                (
+                    self.network.zero_state.clone(),
+                    self.network.zero_state.clone(),
+                )
+            }
+        };
+        self.network
+            .step(
+                values,
+                &self.input_columns,
+                (&h, &c),
+                &mut self.out_mean,
+                &mut self.out_variance,
+            )
+            .map_err(Self::inference)
+    }
+
+    /// LSTM: saves the state after sample `seq` and, when it is an anchor, its forecast.
+    fn checkpoint(&mut self, seq: u64, state: (TValue, TValue), tail: u64) {
+        let checkpoints = &mut self.progress.checkpoints;
+        checkpoints.push_back(Checkpoint {
+            h: state.0,
+            c: state.1,
+            tail,
+        });
+        // One more than the history: the state before its oldest sample.
+        while checkpoints.len() > self.progress.history.capacity() + 1 {
+            checkpoints.pop_front();
+            self.progress.first_checkpoint_seq += 1;
+        }
+        if tail.is_multiple_of(self.horizon as u64) {
+            self.store_anchor(seq);
+        }
+    }
+
+    /// Makes sure the anchor for the next sample is computed; returns the
+    /// row of its forecast the next sample is.
+    fn prepare_anchor(&mut self) -> Result<usize, PredictError> {
+        let history = &self.progress.history;
+        let have = history.len();
+        let tail = history.provisional_tail();
+        let row = (tail % self.horizon as u64) as usize;
+        let needed = row + self.window;
+        if have < needed || have == 0 {
+            return Err(PredictError::NotEnoughHistory {
+                predictor: "ONNX network",
+                needed,
+                have,
+            });
+        }
+        let anchor_index = have - 1 - row;
+        let anchor_seq = history.seq_at(anchor_index);
+        if self
+            .progress
+            .anchor
+            .as_ref()
+            .is_some_and(|a| a.seq == anchor_seq)
+        {
+            return Ok(row);
+        }
+        if self.architecture == Architecture::Lstm {
+            // Anchors are stored as they are fed; one can only be missing
+            // after its forecast was invalidated, which a replay restores.
+            return Err(Self::inference(format!(
+                "LSTM forecast at sample {anchor_seq} is missing"
+            )));
+        }
+        let start = anchor_index + 1 - self.window;
+        let history = &self.progress.history;
+        self.network
+            .run_window(
+                (start..=anchor_index).map(|i| history.row(i)),
+                &self.input_columns,
+                &mut self.out_mean,
+                &mut self.out_variance,
+            )
+            .map_err(Self::inference)?;
+        self.store_anchor(anchor_seq);
+        Ok(row)
+    }
+
+    /// LSTM: recomputes the states after a corrected history index.
+    fn replay_from(&mut self, index: usize) -> Result<(), PredictError> {
+        let seq = self.progress.history.seq_at(index);
+        // Keep the checkpoints of the samples before `index`, which the
+        // correction does not touch.
+        let keep = (seq - self.progress.first_checkpoint_seq) as usize;
+        let keep = keep.min(self.progress.checkpoints.len());
+        self.progress.checkpoints.truncate(keep);
+        if keep == 0 && Some(seq) != self.first_seq {
+            // No state saved before the corrected sample (capacity covers
+            // the whole history plus one, so this needs a corrupted ledger).
+            return Err(Self::inference(format!(
+                "no LSTM state saved before sample {seq}"
+            )));
+        }
+        if keep == 0 {
+            self.progress.first_checkpoint_seq = seq;
+        }
+        self.progress.anchor = None;
+        let len = self.progress.history.len();
+        let mut tail = self.progress.checkpoints.back().map_or(0, |c| c.tail);
+        for i in index..len {
+            let (seq, provisional) = (
+                self.progress.history.seq_at(i),
+                self.progress.history.is_provisional(i),
+            );
+            tail = if provisional { tail + 1 } else { 0 };
+            let values = self.progress.history.row(i).to_vec();
+            let state = self.feed(seq, &values)?;
+            self.checkpoint(seq, state, tail);
+        }
+        Ok(())
+    }
+
+    fn append(&mut self, seq: u64, values: &[f64], provisional: bool) -> Result<(), PredictError> {
+        if self.architecture == Architecture::Lstm {
+            // Run the network before touching the history, so a failure changes nothing.
+            let tail = if provisional {
+                self.progress.history.provisional_tail() + 1
+            } else {
+                0
+            };
+            let state = self.feed(seq, values)?;
+            self.progress.history.push(seq, values, provisional);
+            self.checkpoint(seq, state, tail);
+        } else {
+            self.progress.history.push(seq, values, provisional);
+            if !provisional {
+                // A new real sample is the next anchor; the old forecast is stale.
+                self.progress.anchor = None;
+            }
+        }
+        if self.first_seq.is_none() {
+            self.first_seq = Some(seq);
+        }
+        Ok(())
+    }
+}
+
+impl Predictor for OnnxPredictor {
+    fn id(&self) -> PredictorId {
+        self.id
+    }
+
+    fn channels(&self) -> usize {
+        self.channels
+    }
+
+    fn observe(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+        self.progress.history.check_values(seq, values)?;
+        self.progress.history.check_next(seq)?;
+        self.append(seq, values, false)
+    }
+
+    fn predict_next(
+        &mut self,
+        seq: u64,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        let n = self.channels;
+        check_buffer("mean", mean, n)?;
+        check_buffer("variance", variance, n)?;
+        self.progress.history.check_next(seq)?;
+        let row = self.prepare_anchor()?;
+        let anchor = self
+            .progress
+            .anchor
+            .as_ref()
+            .ok_or_else(|| Self::inference("forecast missing after preparation".into()))?;
+        mean[..n].copy_from_slice(&anchor.mean[row * n..(row + 1) * n]);
+        variance[..n].copy_from_slice(&anchor.variance[row * n..(row + 1) * n]);
+        self.append(seq, &mean[..n], true)
+    }
+
+    fn forecast(
+        &mut self,
+        steps: usize,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        let n = self.channels;
+        check_buffer("mean", mean, steps * n)?;
+        check_buffer("variance", variance, steps * n)?;
+        let saved = self.progress.clone();
+        let first_seq = self.first_seq;
+        let next = self.progress.history.next_seq().unwrap_or(0);
+        let mut result = Ok(());
+        for (step, seq) in (next..).take(steps).enumerate() {
+            let (m, v) = (
+                &mut mean[step * n..(step + 1) * n],
+                &mut variance[step * n..(step + 1) * n],
+            );
+            result = self.predict_next(seq, m, v);
+            if result.is_err() {
+                break;
+            }
+        }
+        self.progress = saved;
+        self.first_seq = first_seq;
+        result
+    }
+
+    fn correct(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+        self.progress.history.check_values(seq, values)?;
+        let saved = self.progress.clone();
+        match self.progress.history.correct(seq, values)? {
+            Corrected::Forgotten => Ok(()),
+            Corrected::At(index) => {
+                if self.architecture != Architecture::Lstm {
+                    self.progress.anchor = None;
+                    return Ok(());
+                }
+                let result = self.replay_from(index);
+                if result.is_err() {
+                    self.progress = saved;
+                }
+                result
+            }
+        }
+    }
+
+    fn reset(&mut self) {
+        self.progress.history.clear();
+        self.progress.anchor = None;
+        self.progress.checkpoints.clear();
+        self.first_seq = None;
+    }
+}

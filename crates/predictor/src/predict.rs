@@ -1,0 +1,61 @@
+use tactile_signal::PredictorId;
+
+use crate::error::PredictError;
+
+/// A predictor of one side's next samples, fed the samples that arrive.
+///
+/// The predictor keeps a history of consecutive samples: real ones
+/// ([`observe`](Predictor::observe)) and provisional ones, its own
+/// predictions standing in for samples that missed their deadline
+/// ([`predict_next`](Predictor::predict_next)). When the true value of a
+/// provisional sample arrives late, [`correct`](Predictor::correct) puts it
+/// in its place; later predictions see the corrected history.
+///
+/// Buffers: `values` holds exactly [`channels`](Predictor::channels)
+/// values in schema order; `mean` and `variance` hold at least as many as
+/// the call writes (`channels`, or `steps * channels` row-major for
+/// [`forecast`](Predictor::forecast)), so a wire sample's fixed arrays can
+/// be passed directly. A call that returns an error changes nothing.
+pub trait Predictor: Send {
+    /// The predictor that produced the latest prediction (for the wire
+    /// `Sample::predictor` field).
+    fn id(&self) -> PredictorId;
+
+    /// Channels of the side it predicts (schema order).
+    fn channels(&self) -> usize;
+
+    /// A real sample `seq` arrived before its deadline: append it to the history.
+    ///
+    /// `seq` must follow the history (any `seq` after construction or
+    /// [`reset`](Predictor::reset)).
+    fn observe(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError>;
+
+    /// Predict sample `seq` (the one right after the history) and append
+    /// the prediction to the history as provisional.
+    fn predict_next(
+        &mut self,
+        seq: u64,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError>;
+
+    /// Forecast the next `steps` samples without changing the history;
+    /// row-major `steps × channels`. Row `i` equals what the `i + 1`-th of
+    /// `steps` consecutive [`predict_next`](Predictor::predict_next) calls
+    /// would return.
+    fn forecast(
+        &mut self,
+        steps: usize,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError>;
+
+    /// The true sample for an earlier predicted `seq` arrived late: it
+    /// replaces the provisional value in the history. A sample older than
+    /// the history the predictor keeps changes nothing and is not an error.
+    fn correct(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError>;
+
+    /// Forget the history (and any carried network state); the next
+    /// `observe` may have any sequence number.
+    fn reset(&mut self);
+}

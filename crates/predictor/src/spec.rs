@@ -1,0 +1,228 @@
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tactile_gp::Kernel;
+use tactile_signal::Schema;
+
+use crate::chain::{FallbackChain, VarianceBound};
+use crate::error::PredictError;
+use crate::extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHold};
+use crate::gp::{GpConfig, OnlineGpPredictor, RefitMode};
+use crate::onnx::OnnxPredictor;
+use crate::predict::Predictor;
+
+fn default_residual_window() -> usize {
+    DEFAULT_RESIDUAL_WINDOW
+}
+
+/// A predictor as the gateway's configuration describes it (serde,
+/// kebab-case, unknown fields rejected); [`build`] turns it into one.
+///
+/// ```toml
+/// kind = "chain"
+/// variance-bound = 0.01            # or one per channel: [0.01, 0.01, ...]
+/// members = [
+///   { kind = "onnx", bundle = "models/operator-resnet" },
+///   { kind = "gp", window = 100, refit-every = 10 },
+///   { kind = "zoh" },
+/// ]
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(
+    tag = "kind",
+    rename_all = "kebab-case",
+    rename_all_fields = "kebab-case",
+    deny_unknown_fields
+)]
+#[non_exhaustive]
+pub enum PredictorSpec {
+    /// [`ZeroOrderHold`].
+    Zoh {
+        /// Residuals for the innovation variance.
+        #[serde(default = "default_residual_window")]
+        residual_window: usize,
+    },
+    /// [`LinearExtrapolation`].
+    Linear {
+        /// Residuals for the innovation variance.
+        #[serde(default = "default_residual_window")]
+        residual_window: usize,
+    },
+    /// [`OnlineGpPredictor`].
+    Gp(GpSpec),
+    /// [`OnnxPredictor`] on a model bundle directory.
+    Onnx {
+        /// The bundle directory (relative paths: see [`PredictorSpec::resolve_paths`]).
+        bundle: PathBuf,
+    },
+    /// [`FallbackChain`] over the members, in order of preference.
+    Chain {
+        /// The members.
+        members: Vec<PredictorSpec>,
+        /// The uncertainty gate.
+        variance_bound: VarianceBound,
+    },
+}
+
+/// The online GP's settings in a [`PredictorSpec`]; every field is
+/// optional, defaults as [`GpConfig::default`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct GpSpec {
+    /// Training pairs kept, `n`.
+    pub window: usize,
+    /// Past samples per feature vector, `W`.
+    pub lags: usize,
+    /// Feature channels by name (`p_x` or `operator.p_x`); all when empty.
+    pub input_channels: Vec<String>,
+    /// Samples between hyperparameter refits.
+    pub refit_every: usize,
+    /// Where the refit runs.
+    pub refit: RefitMode,
+    /// Optimiser iterations per refit.
+    pub max_iterations: usize,
+    /// Covariance family.
+    pub kernel: Kernel,
+    /// Initial length scale (standardised features).
+    pub length_scale: f64,
+    /// Initial signal variance (standardised targets).
+    pub signal_variance: f64,
+    /// Initial noise variance (standardised targets).
+    pub noise_variance: f64,
+    /// Samples a pair waits before entering the window.
+    pub train_lag: usize,
+    /// Pairs needed before the first prediction.
+    pub min_pairs: usize,
+}
+
+impl Default for GpSpec {
+    fn default() -> Self {
+        let c = GpConfig::default();
+        GpSpec {
+            window: c.window,
+            lags: c.lags,
+            input_channels: Vec::new(),
+            refit_every: c.refit_every,
+            refit: c.refit,
+            max_iterations: c.optimiser.max_iterations,
+            kernel: c.kernel,
+            length_scale: c.length_scale,
+            signal_variance: c.signal_variance,
+            noise_variance: c.noise_variance,
+            train_lag: c.train_lag,
+            min_pairs: c.min_pairs,
+        }
+    }
+}
+
+impl GpSpec {
+    /// Resolves channel names against `schema`.
+    pub fn to_config(&self, schema: &Schema) -> Result<GpConfig, PredictError> {
+        let mut input_channels = Vec::with_capacity(self.input_channels.len());
+        for (i, name) in self.input_channels.iter().enumerate() {
+            let column = if name.contains('.') {
+                schema.index_of_qualified(name).ok()
+            } else {
+                schema.index_of(name)
+            };
+            let column = column.ok_or_else(|| PredictError::Config {
+                field: format!("input-channels[{i}]"),
+                message: format!(
+                    "{name:?} is not a channel of the {} schema ({})",
+                    schema.side,
+                    schema.names().collect::<Vec<_>>().join(", ")
+                ),
+            })?;
+            input_channels.push(column);
+        }
+        let mut config = GpConfig {
+            window: self.window,
+            lags: self.lags,
+            input_channels,
+            refit_every: self.refit_every,
+            refit: self.refit,
+            kernel: self.kernel,
+            length_scale: self.length_scale,
+            signal_variance: self.signal_variance,
+            noise_variance: self.noise_variance,
+            train_lag: self.train_lag,
+            min_pairs: self.min_pairs,
+            ..GpConfig::default()
+        };
+        config.optimiser.max_iterations = self.max_iterations;
+        Ok(config)
+    }
+}
+
+impl PredictorSpec {
+    /// Makes relative bundle paths relative to `base` (the directory of the
+    /// configuration file that holds the spec).
+    pub fn resolve_paths(&mut self, base: &Path) {
+        match self {
+            PredictorSpec::Onnx { bundle } if bundle.is_relative() => {
+                *bundle = base.join(&*bundle);
+            }
+            PredictorSpec::Chain { members, .. } => {
+                members.iter_mut().for_each(|m| m.resolve_paths(base));
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Prefixes the field a configuration error names with `prefix`.
+fn within(prefix: &str, error: PredictError) -> PredictError {
+    match error {
+        PredictError::Config { field, message } => PredictError::Config {
+            field: format!("{prefix}{field}"),
+            message,
+        },
+        PredictError::Bundle(source) => PredictError::BundleAt {
+            field: format!("{prefix}bundle"),
+            source,
+        },
+        other => other,
+    }
+}
+
+/// Builds the predictor `spec` describes for a side with `schema`; errors
+/// name the field (`members[0].bundle`, `variance-bound[3]`, ...).
+pub fn build(spec: &PredictorSpec, schema: &Schema) -> Result<Box<dyn Predictor>, PredictError> {
+    build_at(spec, schema, "")
+}
+
+fn build_at(
+    spec: &PredictorSpec,
+    schema: &Schema,
+    prefix: &str,
+) -> Result<Box<dyn Predictor>, PredictError> {
+    let channels = schema.len();
+    let built: Result<Box<dyn Predictor>, PredictError> = match spec {
+        PredictorSpec::Zoh { residual_window } => {
+            ZeroOrderHold::new(channels, *residual_window).map(|p| Box::new(p) as _)
+        }
+        PredictorSpec::Linear { residual_window } => {
+            LinearExtrapolation::new(channels, *residual_window).map(|p| Box::new(p) as _)
+        }
+        PredictorSpec::Gp(gp) => gp
+            .to_config(schema)
+            .and_then(|config| OnlineGpPredictor::new(channels, config))
+            .map(|p| Box::new(p) as _),
+        PredictorSpec::Onnx { bundle } => {
+            OnnxPredictor::load(bundle, schema).map(|p| Box::new(p) as _)
+        }
+        PredictorSpec::Chain {
+            members,
+            variance_bound,
+        } => {
+            let mut built = Vec::with_capacity(members.len());
+            for (i, member) in members.iter().enumerate() {
+                built.push(build_at(member, schema, &format!("{prefix}members[{i}]."))?);
+            }
+            return FallbackChain::new(built, variance_bound.clone())
+                .map(|p| Box::new(p) as _)
+                .map_err(|e| within(prefix, e));
+        }
+    };
+    built.map_err(|e| within(prefix, e))
+}

@@ -1,0 +1,146 @@
+//! The fallback chain's gate and the gateway's predictor specification.
+
+use tactile_predictor::{
+    FallbackChain, LinearExtrapolation, PredictError, Predictor, PredictorSpec, VarianceBound,
+    ZeroOrderHold, build,
+};
+use tactile_signal::{PredictorId, Schema, Side};
+
+fn chain(bound: VarianceBound) -> FallbackChain {
+    FallbackChain::new(
+        vec![
+            Box::new(LinearExtrapolation::new(2, 8).unwrap()),
+            Box::new(ZeroOrderHold::new(2, 8).unwrap()),
+        ],
+        bound,
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_gate_falls_through_when_the_variance_exceeds_the_bound() {
+    // Channel 0 is a line (zero second differences), channel 1 jumps about.
+    let rows = [[0.0, 0.0], [1.0, 4.0], [2.0, 0.0], [3.0, 4.0], [4.0, 0.0]];
+    let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+
+    let mut loose = chain(VarianceBound::Scalar(1e6));
+    let mut tight = chain(VarianceBound::PerChannel(vec![1e6, 1.0]));
+    for p in [&mut loose, &mut tight] {
+        for (seq, row) in rows.iter().enumerate() {
+            p.observe(seq as u64, row).unwrap();
+        }
+    }
+    loose.predict_next(5, &mut m, &mut v).unwrap();
+    assert_eq!(loose.last_source(), PredictorId::Linear);
+    assert_eq!(m, [5.0, -4.0]);
+    assert!(loose.last_ratio() <= 1.0);
+
+    // Linear's variance on channel 1 (mean squared second difference 64)
+    // and the hold's (16) both exceed 1: the last member is the last resort.
+    tight.predict_next(5, &mut m, &mut v).unwrap();
+    assert_eq!(tight.last_source(), PredictorId::Zoh);
+    assert_eq!(tight.id(), PredictorId::Zoh);
+    assert_eq!(m, [4.0, 0.0]);
+    assert!(tight.last_ratio() > 1.0);
+}
+
+#[test]
+fn members_that_cannot_predict_yet_are_skipped() {
+    let mut c = chain(VarianceBound::Scalar(1.0));
+    c.observe(0, &[1.0, 2.0]).unwrap();
+    let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+    // Linear needs two samples; the hold carries on.
+    c.predict_next(1, &mut m, &mut v).unwrap();
+    assert_eq!(c.last_source(), PredictorId::Zoh);
+    assert_eq!(m, [1.0, 2.0]);
+    // The linear member restarts with the next real sample and catches up.
+    for seq in 2..6 {
+        c.observe(seq, &[seq as f64, 2.0]).unwrap();
+    }
+    c.predict_next(6, &mut m, &mut v).unwrap();
+    assert_eq!(c.last_source(), PredictorId::Linear);
+    assert_eq!(m, [6.0, 2.0]);
+    c.correct(6, &[6.0, 2.0]).unwrap();
+    assert!(matches!(
+        c.correct(6, &[6.0, 2.0]),
+        Err(PredictError::NotProvisional { seq: 6 })
+    ));
+}
+
+#[test]
+fn chain_construction_checks_its_arguments() {
+    let err = FallbackChain::new(vec![], VarianceBound::Scalar(1.0)).unwrap_err();
+    assert!(matches!(err, PredictError::Config { ref field, .. } if field == "members"));
+    let mixed: Vec<Box<dyn Predictor>> = vec![
+        Box::new(ZeroOrderHold::new(2, 8).unwrap()),
+        Box::new(ZeroOrderHold::new(3, 8).unwrap()),
+    ];
+    let err = FallbackChain::new(mixed, VarianceBound::Scalar(1.0)).unwrap_err();
+    assert!(matches!(err, PredictError::Config { ref field, .. } if field == "members[1]"));
+    let two: Vec<Box<dyn Predictor>> = vec![Box::new(ZeroOrderHold::new(2, 8).unwrap())];
+    let err = FallbackChain::new(two, VarianceBound::PerChannel(vec![1.0, -1.0])).unwrap_err();
+    assert!(matches!(err, PredictError::Config { ref field, .. } if field == "variance-bound[1]"));
+}
+
+fn parse(text: &str) -> Result<PredictorSpec, toml::de::Error> {
+    toml::from_str(text)
+}
+
+#[test]
+fn specs_parse_from_kebab_case_toml() {
+    let spec = parse(
+        r#"
+        kind = "chain"
+        variance-bound = [1.0, 2.0, 3.0]
+        members = [
+            { kind = "gp", window = 50, refit-every = 5, refit = "inline", input-channels = ["p_x", "operator.f_x"] },
+            { kind = "linear", residual-window = 4 },
+            { kind = "zoh" },
+        ]
+        "#,
+    )
+    .unwrap();
+    let schema = Schema::one_dof(Side::Operator);
+    let p = build(&spec, &schema).unwrap();
+    assert_eq!(p.channels(), 3);
+    assert_eq!(p.id(), PredictorId::Gp);
+}
+
+#[test]
+fn unknown_fields_and_kinds_are_rejected_by_name() {
+    let err = parse("kind = \"zoh\"\nresidual-windw = 3").unwrap_err();
+    assert!(err.to_string().contains("residual-windw"), "{err}");
+    let err = parse("kind = \"gp\"\nwindw = 3").unwrap_err();
+    assert!(err.to_string().contains("windw"), "{err}");
+    let err = parse("kind = \"kalman\"").unwrap_err();
+    assert!(err.to_string().contains("kalman"), "{err}");
+}
+
+#[test]
+fn build_errors_name_the_field() {
+    let schema = Schema::one_dof(Side::Robot);
+    let field_of = |text: &str| match build(&parse(text).unwrap(), &schema) {
+        Err(PredictError::Config { field, .. }) | Err(PredictError::BundleAt { field, .. }) => {
+            field
+        }
+        Err(other) => panic!("expected a configuration error, got {other}"),
+        Ok(_) => panic!("expected a configuration error, got a predictor"),
+    };
+    assert_eq!(
+        field_of("kind = \"chain\"\nvariance-bound = [1.0]\nmembers = [{ kind = \"zoh\" }]"),
+        "variance-bound"
+    );
+    assert_eq!(
+        field_of(
+            "kind = \"chain\"\nvariance-bound = 1.0\nmembers = [{ kind = \"zoh\" }, { kind = \"gp\", input-channels = [\"p_x\", \"q_z\"] }]"
+        ),
+        "members[1].input-channels[1]"
+    );
+    assert_eq!(
+        field_of(
+            "kind = \"chain\"\nvariance-bound = 1.0\nmembers = [{ kind = \"onnx\", bundle = \"/nonexistent/bundle\" }]"
+        ),
+        "members[0].bundle"
+    );
+    assert_eq!(field_of("kind = \"gp\"\nlags = 0"), "lags");
+}

@@ -1,0 +1,312 @@
+//! The committed model bundles (`models/<side>-<arch>/`, produced by the py
+//! pipeline) through the loader and the predictor, and bad bundles made
+//! from them.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+use tactile_predictor::{Architecture, Bundle, BundleError, Golden, OnnxPredictor, Predictor};
+use tactile_signal::{PredictorId, Schema, Side};
+
+fn models_dir() -> PathBuf {
+    match std::env::var_os("TACTILE_MODELS_DIR") {
+        Some(dir) => PathBuf::from(dir),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models"),
+    }
+}
+
+/// The bundle directory, or `None` (with a message) when it is absent
+/// outside CI; in CI a missing bundle fails the test.
+fn bundle_dir(side: Side, arch: &str) -> Option<PathBuf> {
+    let dir = models_dir().join(format!("{side}-{arch}"));
+    if dir.join("bundle.json").is_file() {
+        return Some(dir);
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("model bundle {} is missing", dir.display());
+    }
+    eprintln!("skipping: model bundle {} is missing", dir.display());
+    None
+}
+
+fn golden(dir: &Path) -> Golden {
+    serde_json::from_slice(&std::fs::read(dir.join("golden.json")).unwrap()).unwrap()
+}
+
+/// A full schema row whose input columns hold `input` (other columns arbitrary).
+fn full_row(bundle: &Bundle, channels: usize, input: &[f64], filler: f64) -> Vec<f64> {
+    let mut row = vec![filler; channels];
+    for (&c, &v) in bundle.input_columns().iter().zip(input) {
+        row[c] = v;
+    }
+    row
+}
+
+fn assert_matches_golden(
+    bundle: &Bundle,
+    tolerance: f64,
+    expected_mean: &[Vec<f64>],
+    expected_var: &[Vec<f64>],
+    mean: &[f64],
+    var: &[f64],
+    steps: usize,
+) {
+    let n = bundle.output_columns().len();
+    for step in 0..steps {
+        for (j, &c) in bundle.output_columns().iter().enumerate() {
+            for (what, want, got) in [
+                ("mean", expected_mean[step][j], mean[step * n + c]),
+                ("variance", expected_var[step][j], var[step * n + c]),
+            ] {
+                assert!(
+                    (got - want).abs() <= tolerance * want.abs().max(1.0),
+                    "{what}[{step}][{j}]: {got} vs golden {want}"
+                );
+            }
+        }
+    }
+}
+
+fn check_side(side: Side) {
+    let schema = Schema::paper_default(side);
+    for arch in ["fc", "resnet", "lstm"] {
+        let Some(dir) = bundle_dir(side, arch) else {
+            continue;
+        };
+        let bundle = Bundle::load(&dir, &schema).unwrap();
+        let m = bundle.metadata();
+        assert_eq!(m.side, side);
+        assert!(bundle.golden_cases() > 0);
+        let golden = golden(&dir);
+        let mut p = OnnxPredictor::new(&bundle).unwrap();
+        assert_eq!(
+            p.id(),
+            match m.architecture {
+                Architecture::Fc => PredictorId::Fc,
+                Architecture::Resnet => PredictorId::ResNet,
+                Architecture::Lstm => PredictorId::Lstm,
+            }
+        );
+        let n = schema.len();
+        let h = m.horizon;
+        for case in &golden.cases {
+            // The predictor fed a golden case's rows as real samples
+            // reproduces the training side's outputs over the horizon.
+            p.reset();
+            for (seq, input) in case.input.iter().enumerate() {
+                p.observe(seq as u64, &full_row(&bundle, n, input, 0.25))
+                    .unwrap();
+            }
+            let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
+            p.forecast(h, &mut fm, &mut fv).unwrap();
+            assert_matches_golden(
+                &bundle,
+                golden.tolerance,
+                &case.mean,
+                &case.variance,
+                &fm,
+                &fv,
+                h,
+            );
+            // Consecutive predictions are the forecast's rows.
+            let next = case.input.len() as u64;
+            for k in 0..h {
+                let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
+                p.predict_next(next + k as u64, &mut mm, &mut vv).unwrap();
+                assert_eq!(&mm[..], &fm[k * n..(k + 1) * n], "{arch} row {k}");
+                assert_eq!(&vv[..], &fv[k * n..(k + 1) * n], "{arch} row {k}");
+            }
+        }
+        // A sample that went missing and arrived late leaves the predictor
+        // as if it had been on time (the LSTM replays from its saved state).
+        let case = &golden.cases[0];
+        if case.input.len() >= 3 {
+            p.reset();
+            // Window networks need a full window before the missing sample;
+            // the LSTM starts from the zero state as the golden case does.
+            let prefix: Vec<&Vec<f64>> = if m.architecture.is_windowed() {
+                vec![&case.input[1]; m.window]
+            } else {
+                Vec::new()
+            };
+            let rows: Vec<&Vec<f64>> = prefix.into_iter().chain(&case.input).collect();
+            let missing = rows.len() - 2;
+            for (seq, input) in rows.iter().enumerate() {
+                let row = full_row(&bundle, n, input, 0.25);
+                if seq == missing {
+                    let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
+                    p.predict_next(seq as u64, &mut mm, &mut vv).unwrap();
+                } else {
+                    p.observe(seq as u64, &row).unwrap();
+                }
+            }
+            p.correct(missing as u64, &full_row(&bundle, n, rows[missing], 0.25))
+                .unwrap();
+            let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
+            p.forecast(h, &mut fm, &mut fv).unwrap();
+            assert_matches_golden(
+                &bundle,
+                golden.tolerance,
+                &case.mean,
+                &case.variance,
+                &fm,
+                &fv,
+                h,
+            );
+        }
+    }
+}
+
+#[test]
+fn operator_bundles_reproduce_their_golden_outputs_through_the_predictor() {
+    check_side(Side::Operator);
+}
+
+#[test]
+fn robot_bundles_reproduce_their_golden_outputs_through_the_predictor() {
+    check_side(Side::Robot);
+}
+
+/// A copy of a committed bundle in a fresh temporary directory.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn of(source: &Path, name: &str) -> Scratch {
+        let dir =
+            std::env::temp_dir().join(format!("tactile-predictor-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for file in ["bundle.json", "model.onnx", "golden.json"] {
+            std::fs::copy(source.join(file), dir.join(file)).unwrap();
+        }
+        Scratch(dir)
+    }
+
+    fn edit_json(&self, file: &str, edit: impl FnOnce(&mut Value)) {
+        let path = self.0.join(file);
+        let mut v: Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        edit(&mut v);
+        std::fs::write(&path, serde_json::to_vec(&v).unwrap()).unwrap();
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn mismatch_field(result: Result<Bundle, BundleError>) -> String {
+    match result {
+        Err(BundleError::Mismatch { field, .. }) | Err(BundleError::Invalid { field, .. }) => field,
+        other => panic!("expected a field mismatch, got {other:?}"),
+    }
+}
+
+#[test]
+fn bad_bundles_are_rejected_naming_the_field() {
+    let schema = Schema::paper_default(Side::Operator);
+    for arch in ["fc", "lstm"] {
+        let Some(source) = bundle_dir(Side::Operator, arch) else {
+            continue;
+        };
+
+        let s = Scratch::of(&source, &format!("{arch}-version"));
+        s.edit_json("bundle.json", |v| v["format_version"] = 2.into());
+        assert!(matches!(
+            Bundle::load(&s.0, &schema),
+            Err(BundleError::UnsupportedVersion {
+                found: 2,
+                supported: 1
+            })
+        ));
+
+        let s = Scratch::of(&source, &format!("{arch}-channel"));
+        s.edit_json("bundle.json", |v| {
+            v["input_channels"][0] = "operator.q_x".into()
+        });
+        assert_eq!(
+            mismatch_field(Bundle::load(&s.0, &schema)),
+            "input_channels[0]"
+        );
+
+        let s = Scratch::of(&source, &format!("{arch}-schema"));
+        s.edit_json("bundle.json", |v| {
+            v["schema"]["channels"][2]["name"] = "p_w".into()
+        });
+        assert_eq!(
+            mismatch_field(Bundle::load(&s.0, &schema)),
+            "schema.channels[2].name"
+        );
+
+        assert_eq!(
+            mismatch_field(Bundle::load(&source, &Schema::paper_default(Side::Robot))),
+            "side"
+        );
+
+        let s = Scratch::of(&source, &format!("{arch}-shape"));
+        let (field, expected) = if arch == "lstm" {
+            s.edit_json("bundle.json", |v| {
+                let hidden = v["lstm"]["hidden"].as_u64().unwrap();
+                v["lstm"]["hidden"] = (hidden + 1).into();
+            });
+            ("model.onnx:input[h0].shape", ())
+        } else {
+            s.edit_json("bundle.json", |v| {
+                let window = v["window"].as_u64().unwrap();
+                v["window"] = (window + 1).into();
+            });
+            ("model.onnx:input[input].shape", ())
+        };
+        let () = expected;
+        assert_eq!(mismatch_field(Bundle::load(&s.0, &schema)), field);
+
+        let s = Scratch::of(&source, &format!("{arch}-horizon"));
+        s.edit_json("bundle.json", |v| {
+            let horizon = v["horizon"].as_u64().unwrap();
+            v["horizon"] = (horizon + 1).into();
+        });
+        assert_eq!(
+            mismatch_field(Bundle::load(&s.0, &schema)),
+            "model.onnx:output[mean].shape"
+        );
+
+        let s = Scratch::of(&source, &format!("{arch}-corrupt"));
+        let bytes = std::fs::read(s.0.join("model.onnx")).unwrap();
+        std::fs::write(s.0.join("model.onnx"), &bytes[..bytes.len() / 2]).unwrap();
+        assert!(matches!(
+            Bundle::load(&s.0, &schema),
+            Err(BundleError::Onnx { .. })
+        ));
+
+        let s = Scratch::of(&source, &format!("{arch}-golden"));
+        s.edit_json("golden.json", |v| {
+            let x = v["cases"][0]["mean"][0][0].as_f64().unwrap();
+            v["cases"][0]["mean"][0][0] = (x + 1.0 + x.abs()).into();
+        });
+        assert!(matches!(
+            Bundle::load(&s.0, &schema),
+            Err(BundleError::Golden {
+                case: 0,
+                output: "mean",
+                step: 0,
+                channel: 0,
+                ..
+            })
+        ));
+
+        let s = Scratch::of(&source, &format!("{arch}-json"));
+        std::fs::write(s.0.join("bundle.json"), b"{ \"format_version\": 1, ").unwrap();
+        assert!(matches!(
+            Bundle::load(&s.0, &schema),
+            Err(BundleError::Json { .. })
+        ));
+
+        let s = Scratch::of(&source, &format!("{arch}-missing"));
+        std::fs::remove_file(s.0.join("golden.json")).unwrap();
+        assert!(matches!(
+            Bundle::load(&s.0, &schema),
+            Err(BundleError::Io { ref path, .. }) if path.ends_with("golden.json")
+        ));
+    }
+}
