@@ -8,9 +8,11 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use criterion::measurement::Measurement;
+use criterion::{BenchmarkGroup, BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use tactile_benches::ThreadCpuTime;
 use tactile_gp::{
     FitOptions, GpRegressor, Hyperparameters, Kernel, Mat, OnlineGp, OptimiseOptions,
 };
@@ -75,6 +77,36 @@ fn fit(c: &mut Criterion) {
     g.finish();
 }
 
+/// Registers single-point predict, mean only and mean + variance, at
+/// `n` training points in `d` dimensions.
+fn predict_one<M: Measurement>(g: &mut BenchmarkGroup<'_, M>, n: usize, d: usize) {
+    let (x, y) = data(n, d, 3);
+    let (xt, _) = data(64, d, 4);
+    let gp = GpRegressor::new(hyper(d), FitOptions::standardised())
+        .fit(x.as_ref(), y.as_ref())
+        .unwrap();
+    let queries: Vec<Vec<f64>> = (0..xt.nrows()).map(|i| row(&xt, i)).collect();
+    let mut ws = gp.workspace();
+    let (mut mean, mut var) = ([0.0; OUTPUTS], [0.0; OUTPUTS]);
+    let mut k = 0;
+    g.bench_function(BenchmarkId::new(format!("mean_d{d}"), n), |b| {
+        b.iter(|| {
+            k = (k + 1) % queries.len();
+            gp.predict_mean_one_into(black_box(&queries[k]), &mut ws, &mut mean)
+                .unwrap();
+            black_box(&mean);
+        })
+    });
+    g.bench_function(BenchmarkId::new(format!("mean_var_d{d}"), n), |b| {
+        b.iter(|| {
+            k = (k + 1) % queries.len();
+            gp.predict_one_into(black_box(&queries[k]), &mut ws, &mut mean, &mut var)
+                .unwrap();
+            black_box((&mean, &var));
+        })
+    });
+}
+
 fn predict(c: &mut Criterion) {
     let mut g = c.benchmark_group("gp_predict_one");
     for (n, d) in [
@@ -85,31 +117,7 @@ fn predict(c: &mut Criterion) {
         (200, 60),
         (500, 60),
     ] {
-        let (x, y) = data(n, d, 3);
-        let (xt, _) = data(64, d, 4);
-        let gp = GpRegressor::new(hyper(d), FitOptions::standardised())
-            .fit(x.as_ref(), y.as_ref())
-            .unwrap();
-        let queries: Vec<Vec<f64>> = (0..xt.nrows()).map(|i| row(&xt, i)).collect();
-        let mut ws = gp.workspace();
-        let (mut mean, mut var) = ([0.0; OUTPUTS], [0.0; OUTPUTS]);
-        let mut k = 0;
-        g.bench_function(BenchmarkId::new(format!("mean_d{d}"), n), |b| {
-            b.iter(|| {
-                k = (k + 1) % queries.len();
-                gp.predict_mean_one_into(black_box(&queries[k]), &mut ws, &mut mean)
-                    .unwrap();
-                black_box(&mean);
-            })
-        });
-        g.bench_function(BenchmarkId::new(format!("mean_var_d{d}"), n), |b| {
-            b.iter(|| {
-                k = (k + 1) % queries.len();
-                gp.predict_one_into(black_box(&queries[k]), &mut ws, &mut mean, &mut var)
-                    .unwrap();
-                black_box((&mean, &var));
-            })
-        });
+        predict_one(&mut g, n, d);
     }
     g.finish();
 }
@@ -179,9 +187,23 @@ fn config() -> Criterion {
         .measurement_time(Duration::from_millis(1500))
 }
 
+/// Single-point predict at the target size (n = 100, d = 60) on the
+/// thread's CPU time: the figure the <= 10 us target is checked against on
+/// this shared machine, next to the wall-time group above.
+fn predict_cpu(c: &mut Criterion<ThreadCpuTime>) {
+    let mut g = c.benchmark_group("gp_predict_one_cpu");
+    predict_one(&mut g, 100, 60);
+    g.finish();
+}
+
 criterion_group! {
     name = gp;
     config = config();
     targets = fit, predict, window, likelihood
 }
-criterion_main!(gp);
+criterion_group! {
+    name = gp_cpu;
+    config = config().with_measurement(ThreadCpuTime);
+    targets = predict_cpu
+}
+criterion_main!(gp, gp_cpu);

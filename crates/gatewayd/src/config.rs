@@ -399,7 +399,7 @@ pub struct MetricsConfig {
 pub struct DemoConfig {
     /// How long the demo runs.
     pub duration: Duration,
-    /// `sim` or a trace file.
+    /// `sim`, `sim:<task>` or a trace file (resolved against the config's directory).
     pub trace: String,
     /// Seed of the simulator and the impairments.
     pub seed: u64,
@@ -409,7 +409,7 @@ pub struct DemoConfig {
     pub burst_start: f64,
     /// Mean burst length in samples.
     pub burst_length: f64,
-    /// Uniform extra delay, µs.
+    /// Standard deviation of the normal jitter, µs.
     pub jitter_us: f64,
     /// Constant delay, µs.
     pub delay_us: f64,
@@ -658,7 +658,27 @@ impl Resolver<'_> {
         let d = &raw.demo;
         let demo = DemoConfig {
             duration: Duration::from_secs_f64(self.positive("demo.duration-s", d.duration_s)?),
-            trace: d.trace.clone(),
+            trace: {
+                let parsed = crate::peer::TraceSource::parse(
+                    &d.trace,
+                    tactile_signal::Task::TappingMaxStiffnessZ,
+                    d.seed,
+                )
+                .map_err(|e| self.invalid("demo.trace", e))?;
+                match parsed {
+                    crate::peer::TraceSource::File(path) => {
+                        let path = self.base.join(path);
+                        if !path.exists() {
+                            return Err(self.invalid(
+                                "demo.trace",
+                                format!("{} does not exist (use `sim` or `sim:<task>` for the simulator)", path.display()),
+                            ));
+                        }
+                        path.display().to_string()
+                    }
+                    crate::peer::TraceSource::Simulated { .. } => d.trace.clone(),
+                }
+            },
             seed: d.seed,
             loss: self.probability("demo.loss", d.loss)?,
             burst_start: self.probability("demo.burst-start", d.burst_start)?,

@@ -5,8 +5,8 @@ use tactile_signal::{
     WIRE_VERSION,
 };
 
-use crate::interim::Predictor;
 use crate::score::OnlineScore;
+use tactile_predictor::{PredictError, Predictor};
 
 /// The timing and safety parameters of one direction, already validated.
 #[derive(Debug, Clone, PartialEq)]
@@ -562,9 +562,7 @@ impl Direction {
 
     fn forward(&mut self, now_ns: u64, p: &Pending, sink: &mut impl DirectionSink) {
         let seq = p.sample.sequence;
-        if self.predictor.observe(seq, p.sample.values()).is_err() {
-            self.metrics.predictor_errors += 1;
-        }
+        self.observe_real(seq, p.sample.values());
         let mut out = p.sample;
         out.flags = SampleFlags::REAL.bits();
         out.predictor = PredictorId::None as u8;
@@ -590,6 +588,24 @@ impl Direction {
             .residence_ns
             .saturating_record(now_ns.saturating_sub(p.arrived_ns).max(1));
         self.store(seq, OutStatus::Real, &out);
+    }
+
+    /// Feeds a forwarded real sample to the predictor. A predictor whose
+    /// history fell out of step with the stream (a prediction it could not
+    /// make leaves a hole) restarts from this sample rather than refusing
+    /// every later one.
+    fn observe_real(&mut self, seq: u64, values: &[f64]) {
+        match self.predictor.observe(seq, values) {
+            Ok(()) => {}
+            Err(PredictError::SequenceGap { .. } | PredictError::StaleSequence { .. }) => {
+                self.metrics.predictor_errors += 1;
+                self.predictor.reset();
+                if self.predictor.observe(seq, values).is_err() {
+                    self.metrics.predictor_errors += 1;
+                }
+            }
+            Err(_) => self.metrics.predictor_errors += 1,
+        }
     }
 
     #[allow(clippy::field_reassign_with_default)]
@@ -701,7 +717,7 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
-    use crate::interim::Extrapolator;
+    use tactile_predictor::LinearExtrapolation;
 
     #[derive(Default)]
     struct Collect {
@@ -751,7 +767,7 @@ mod tests {
     fn direction(max_predictions: u32) -> Direction {
         Direction::new(
             params(max_predictions),
-            Box::new(Extrapolator::new(9, true)),
+            Box::new(LinearExtrapolation::new(9, 32).unwrap()),
         )
     }
 
@@ -770,17 +786,17 @@ mod tests {
     #[test]
     fn a_missing_sample_is_predicted_at_its_deadline_and_its_late_truth_scored() {
         let mut d = direction(50);
-        let arrivals = vec![
-            (0, real(0)),
-            (MS, real(1)),
-            (4 * MS, real(2)),
-            (3 * MS, real(3)),
-        ];
-        let sink = drive(&mut d, arrivals, 3 * MS + MS / 2);
+        // Four on time (the line's variance needs three real samples), the
+        // fifth a millisecond and a half late, the sixth on time.
+        let mut arrivals: Vec<(u64, Sample)> = (0..4).map(|k| (k * MS, real(k))).collect();
+        arrivals.extend([(6 * MS, real(4)), (5 * MS, real(5))]);
+        let sink = drive(&mut d, arrivals, 6 * MS + MS / 4);
         let seqs: Vec<u64> = sink.out.iter().map(|s| s.sequence).collect();
-        assert_eq!(seqs, [0, 1, 2, 3]);
-        assert!(sink.out[2].sample_flags().contains(SampleFlags::PREDICTED));
-        assert_eq!(sink.out[2].predictor, PredictorId::Linear as u8);
+        assert_eq!(seqs, [0, 1, 2, 3, 4, 5]);
+        assert!(sink.out[4].sample_flags().contains(SampleFlags::PREDICTED));
+        assert_eq!(sink.out[4].predictor, PredictorId::Linear as u8);
+        // The samples lie on a line: the prediction is exact.
+        assert!((sink.out[4].values[0] - real(4).values[0]).abs() < 1e-12);
         assert_eq!(d.metrics().late_scored, 1);
         assert_eq!(d.score().channels()[0].count, 1);
     }
@@ -790,7 +806,7 @@ mod tests {
         // Overtaking is tolerated when the slack exceeds a period.
         let mut p = params(50);
         p.slack_ns = 2 * MS;
-        let mut d = Direction::new(p, Box::new(Extrapolator::new(9, true)));
+        let mut d = Direction::new(p, Box::new(LinearExtrapolation::new(9, 32).unwrap()));
         let arrivals = vec![
             (0, real(0)),
             (2 * MS + 100, real(2)),
@@ -828,8 +844,10 @@ mod tests {
     fn the_safety_hold_keeps_position_and_ramps_force_to_zero() {
         let mut d = direction(3);
         let mut sink = Collect::default();
-        d.on_sample(0, &real(0), &mut sink);
-        d.poll(20 * MS, &mut sink);
+        for k in 0..4 {
+            d.on_sample(k * MS, &real(k), &mut sink);
+        }
+        d.poll(24 * MS, &mut sink);
         let held: Vec<&Sample> = sink
             .out
             .iter()

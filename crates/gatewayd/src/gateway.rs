@@ -14,11 +14,11 @@ use crate::config::{Config, WaitStrategy};
 use crate::direction::{Direction, DirectionEvent, DirectionSink};
 use tactile_signal::{Sample, Side};
 
-use crate::interim::Predictor;
 use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
 use crate::metrics::{PrometheusEndpoint, StatsMessage, StatsSnapshot};
 use crate::predictors::{BuildError, build};
 use crate::record::{RecordError, Recording, SampleTopic};
+use tactile_predictor::Predictor;
 
 /// Failures of the gateway, each naming the resource involved.
 #[derive(Debug, thiserror::Error)]

@@ -28,7 +28,7 @@
 //!
 //! ```
 //! use tactile_gatewayd::{Direction, DirectionEvent, DirectionParams, DirectionSink};
-//! use tactile_gatewayd::interim::Extrapolator;
+//! use tactile_predictor::ZeroOrderHold;
 //! use tactile_signal::{Sample, SampleFlags, Schema, Side};
 //!
 //! #[derive(Default)]
@@ -50,7 +50,7 @@
 //!     output_limit: schema.channels.iter().map(|c| c.limit).collect(),
 //!     accuracy_range: vec![1.0; n], schema,
 //! };
-//! let mut dir = Direction::new(params, Box::new(Extrapolator::new(n, false)));
+//! let mut dir = Direction::new(params, Box::new(ZeroOrderHold::new(n, 32)?));
 //! let mut out = Out::default();
 //! let values = vec![0.1; n];
 //! let first = Sample::real(Side::Operator, 0, 0, &values)?;
@@ -74,7 +74,6 @@ mod clock;
 mod config;
 mod direction;
 mod gateway;
-pub mod interim;
 mod ipc;
 mod metrics;
 mod peer;
@@ -96,7 +95,7 @@ pub use metrics::{
     ChannelStats, DirectionStats, DirectionStatsWire, PrometheusEndpoint, StatsMessage,
     StatsSnapshot,
 };
-pub use peer::{PeerError, PeerOptions, PeerReport, run_peer};
+pub use peer::{PeerError, PeerOptions, PeerReport, TraceSource, run_peer};
 pub use predictors::{BuildError, build};
 pub use record::{RecordError, Recording, SampleTopic};
 pub use score::{ChannelScore, OnlineScore};

@@ -175,6 +175,19 @@ fn run_demo(
                 "--seed",
                 &seed.to_string(),
             ])
+            // One simulation, both its sides: the same trace seed for both peers.
+            // A trace file (the real one holds the operator side only)
+            // drives the operator; the robot then plays the simulator.
+            .args([
+                "--trace",
+                if side == "operator" || d.trace.starts_with("sim") {
+                    &d.trace
+                } else {
+                    "sim"
+                },
+                "--trace-seed",
+                &d.seed.to_string(),
+            ])
             .args([
                 "--loss",
                 &d.loss.to_string(),

@@ -7,10 +7,11 @@ use std::time::Duration;
 
 use crate::clock::monotonic_ns;
 use crate::config::Services;
-use tactile_signal::{MAX_CHANNELS, Sample, SampleFlags, Schema, Side};
-
-use crate::interim::Impairment;
 use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node};
+use tactile_signal::{
+    DelimitedOptions, Fate, FormatError, Impairment, MAX_CHANNELS, Sample, SampleFlags, Schema,
+    Side, SimConfig, SimError, Task, Trace, read_delimited, read_iotactilesim, read_npy, simulate,
+};
 
 /// Failures of a peer.
 #[derive(Debug, thiserror::Error)]
@@ -26,6 +27,16 @@ pub enum PeerError {
         what: String,
         /// How long.
         waited: Duration,
+    },
+    /// The trace to replay could not be read or simulated.
+    #[error("cannot load the {side} trace from {source_name}: {message}")]
+    Trace {
+        /// The side the peer plays.
+        side: Side,
+        /// The trace source (`sim:<task>` or a path).
+        source_name: String,
+        /// What went wrong.
+        message: String,
     },
     /// The received samples could not be written.
     #[error("cannot write {path}: {source}")]
@@ -52,10 +63,14 @@ pub struct PeerOptions {
     pub start_sequence: u64,
     /// Sample period.
     pub period: Duration,
-    /// Seed of the simulated trace.
-    pub trace_seed: u64,
-    /// Impairment of the sent stream.
+    /// What is replayed (cycled when `samples` exceeds its length).
+    pub trace: TraceSource,
+    /// Impairment of the sent stream (the signal crate's link model).
     pub impairment: Impairment,
+    /// Seed of the impairment's random streams.
+    pub impairment_seed: u64,
+    /// The first samples pass unimpaired (the stream's handshake).
+    pub clean_start: u64,
     /// Send every k-th sample (after the clean start) malformed instead.
     pub malformed_every: Option<u64>,
     /// Send every k-th sample twice.
@@ -90,43 +105,107 @@ pub struct PeerReport {
     pub interrupted: bool,
 }
 
-/// SplitMix64: a tiny seeded generator for the interim impairment and trace.
-#[derive(Debug, Clone)]
-struct SplitMix(u64);
+/// Where a peer's samples come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TraceSource {
+    /// The signal crate's bilateral simulator: `task`, drawn from `seed`.
+    Simulated {
+        /// The task.
+        task: Task,
+        /// The simulator's seed (both sides of one seed belong together).
+        seed: u64,
+    },
+    /// A recorded trace: an IoTactileSim log (`sDB.txt`, or the directory
+    /// holding it), a `.npy` array `(n, 9)`, or a delimited text file with a
+    /// header naming the paper schema's channels.
+    File(PathBuf),
+}
 
-impl SplitMix {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+impl TraceSource {
+    /// Parses `sim`, `sim:<task>` (a task folder name such as
+    /// `TappingMaxStiffnessZ` or `tapping-max-stiffness-z`) or a path.
+    pub fn parse(text: &str, default_task: Task, seed: u64) -> Result<TraceSource, String> {
+        let task = match text.strip_prefix("sim") {
+            Some("") => Some(default_task),
+            Some(rest) => match rest.strip_prefix(':') {
+                Some(name) => Some(Task::from_name(name).ok_or_else(|| {
+                    let known: Vec<&str> = Task::ALL.iter().map(|t| t.folder()).collect();
+                    format!("unknown task `{name}` (known: {})", known.join(", "))
+                })?),
+                None => None,
+            },
+            None => None,
+        };
+        Ok(match task {
+            Some(task) => TraceSource::Simulated { task, seed },
+            None => TraceSource::File(PathBuf::from(text)),
+        })
     }
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+
+    fn name(&self) -> String {
+        match self {
+            TraceSource::Simulated { task, seed } => format!("sim:{} (seed {seed})", task.folder()),
+            TraceSource::File(path) => path.display().to_string(),
+        }
+    }
+
+    /// The side's trace in its paper schema, at least `samples` long for
+    /// the simulator (a file is cycled by the caller).
+    pub fn load(&self, side: Side, samples: u64, period: Duration) -> Result<Trace, PeerError> {
+        let fail = |message: String| PeerError::Trace {
+            side,
+            source_name: self.name(),
+            message,
+        };
+        let schema = Schema::paper_default(side);
+        let trace = match self {
+            TraceSource::Simulated { task, seed } => {
+                let config = SimConfig {
+                    rate_hz: 1.0 / period.as_secs_f64(),
+                    ..SimConfig::default()
+                };
+                let seconds = (samples.max(1) as f64 + 1.0) * period.as_secs_f64();
+                let sim = simulate(*task, &config, seconds, *seed)
+                    .map_err(|e: SimError| fail(e.to_string()))?;
+                sim.pair.side(side).clone()
+            }
+            TraceSource::File(path) => {
+                let read = |r: Result<Trace, FormatError>| r.map_err(|e| fail(e.to_string()));
+                let is_log_dir = path.is_dir() && path.join("sDB.txt").is_file();
+                let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+                if is_log_dir {
+                    read(read_iotactilesim(path.join("sDB.txt")))?
+                } else if name.eq_ignore_ascii_case("sDB.txt") {
+                    read(read_iotactilesim(path))?
+                } else if name.ends_with(".npy") {
+                    read(read_npy(path, &schema, 1.0 / period.as_secs_f64(), 0))?
+                } else {
+                    read(read_delimited(path, &schema, &DelimitedOptions::default()))?
+                }
+            }
+        };
+        if trace.side() != side {
+            return Err(fail(format!(
+                "it holds the {} side, this peer plays the {side}",
+                trace.side()
+            )));
+        }
+        if trace.channels() != schema.len() || trace.is_empty() {
+            return Err(fail(format!(
+                "{} samples of {} channels; the {side} schema has {}",
+                trace.len(),
+                trace.channels(),
+                schema.len()
+            )));
+        }
+        Ok(trace)
     }
 }
 
-/// INTERIM simulated trace: smooth motion (sums of sines), its velocity, and
-/// a spring-like contact force, within the paper schema's limits.
-fn simulated(side: Side, seed: u64, k: u64, period_s: f64, out: &mut [f64; MAX_CHANNELS]) {
-    let mut rng = SplitMix(seed ^ (u64::from(side.as_u8()) << 32));
-    let t = k as f64 * period_s;
-    for axis in 0..3 {
-        let (f1, f2) = (0.3 + 0.7 * rng.uniform(), 1.1 + 1.5 * rng.uniform());
-        let (ph1, ph2) = (
-            std::f64::consts::TAU * rng.uniform(),
-            std::f64::consts::TAU * rng.uniform(),
-        );
-        let w1 = std::f64::consts::TAU * f1;
-        let w2 = std::f64::consts::TAU * f2;
-        let p = 0.05 * (w1 * t + ph1).sin() + 0.02 * (w2 * t + ph2).sin();
-        let v = 0.05 * w1 * (w1 * t + ph1).cos() + 0.02 * w2 * (w2 * t + ph2).cos();
-        let f = -200.0 * (p - 0.03).max(0.0) - 2.0 * v;
-        out[axis] = p;
-        out[3 + axis] = v;
-        out[6 + axis] = f;
-    }
+/// Sample `k` of the replay: the trace cycled, values as the wire carries them.
+fn replay_row(trace: &Trace, k: u64, out: &mut [f64; MAX_CHANNELS]) {
+    let row = trace.row((k % trace.len() as u64) as usize);
+    out[..row.len()].copy_from_slice(row);
 }
 
 fn row(sample: &Sample, receive_ns: u64) -> [f64; 5 + MAX_CHANNELS] {
@@ -202,8 +281,8 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
     }
 
     let period_ns = opts.period.as_nanos() as u64;
-    let mut rng = SplitMix(opts.impairment.seed ^ 0x5EED);
-    let mut in_burst = false;
+    let trace = opts.trace.load(opts.side, opts.samples, opts.period)?;
+    let mut link = opts.impairment.link(opts.impairment_seed);
     let mut queue: BinaryHeap<Reverse<(u64, u64, u8)>> = BinaryHeap::new();
     let t0 = monotonic_ns() + 1_000_000;
     let mut next_gen = 0u64;
@@ -220,50 +299,39 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
             next_gen += 1;
             report.generated += 1;
             let gen_ns = t0 + k * period_ns;
-            let imp = &opts.impairment;
-            let impaired = if k < imp.clean_start {
-                false
-            } else {
-                if in_burst {
-                    in_burst = rng.uniform() >= 1.0 / imp.burst_length;
-                } else {
-                    in_burst = rng.uniform() < imp.burst_start;
+            // The handshake samples pass untouched (neither lost nor
+            // delayed), so the session starts at the first sequence number.
+            let fate = if k < opts.clean_start {
+                Fate {
+                    sequence: k,
+                    delay_ns: Some(0),
+                    duplicate_delay_ns: None,
+                    held_back: false,
                 }
-                let bernoulli = rng.uniform() < imp.loss;
-                in_burst || bernoulli
-            };
-            // The handshake samples are not jittered either, so the session
-            // starts at the first sequence number.
-            let jitter = if k < imp.clean_start {
-                0.0
             } else {
-                imp.jitter_us * rng.uniform()
+                link.transmit()
             };
-            let delay = imp.delay_us + jitter;
             if opts.record_sent.is_some() {
-                simulated(
-                    opts.side,
-                    opts.trace_seed,
-                    k,
-                    opts.period.as_secs_f64(),
-                    &mut values,
-                );
+                replay_row(&trace, k, &mut values);
                 if let Ok(s) =
                     Sample::real(opts.side, opts.start_sequence + k, gen_ns, &values[..n])
                 {
                     sent_rows.push(row(&s, gen_ns));
                 }
             }
-            if impaired {
+            let Some(delay_ns) = fate.delay_ns else {
                 report.impaired += 1;
                 continue;
-            }
-            let malformed = k >= imp.clean_start
+            };
+            let malformed = k >= opts.clean_start
                 && opts
                     .malformed_every
                     .is_some_and(|m| (k + 1).is_multiple_of(m));
-            let send_at = gen_ns + (delay * 1e3) as u64;
+            let send_at = gen_ns + delay_ns;
             queue.push(Reverse((send_at, k, u8::from(malformed))));
+            if let Some(duplicate_ns) = fate.duplicate_delay_ns {
+                queue.push(Reverse((gen_ns + duplicate_ns, k, 0)));
+            }
             if opts
                 .duplicate_every
                 .is_some_and(|m| (k + 1).is_multiple_of(m))
@@ -276,13 +344,7 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
                 break;
             }
             queue.pop();
-            simulated(
-                opts.side,
-                opts.trace_seed,
-                k,
-                opts.period.as_secs_f64(),
-                &mut values,
-            );
+            replay_row(&trace, k, &mut values);
             let gen_ns = t0 + k * period_ns;
             let Ok(mut sample) =
                 Sample::real(opts.side, opts.start_sequence + k, gen_ns, &values[..n])

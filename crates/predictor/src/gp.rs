@@ -11,7 +11,7 @@ use tactile_signal::PredictorId;
 
 use crate::error::PredictError;
 use crate::history::{Corrected, History, check_buffer};
-use crate::predict::Predictor;
+use crate::predict::{Predictor, forecast_by_steps};
 
 /// Where the hyperparameter refit runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -661,17 +661,9 @@ impl Predictor for OnlineGpPredictor {
         check_buffer("variance", variance, steps * n)?;
         let saved = self.state.clone();
         let first = self.state.history.next_seq().unwrap_or(0);
-        let mut result = Ok(());
-        for (step, seq) in (first..).take(steps).enumerate() {
-            result = self.predict_next(
-                seq,
-                &mut mean[step * n..(step + 1) * n],
-                &mut variance[step * n..(step + 1) * n],
-            );
-            if result.is_err() {
-                break;
-            }
-        }
+        let result = forecast_by_steps(first, steps, n, mean, variance, |seq, m, v| {
+            self.predict_next(seq, m, v)
+        });
         self.state = saved;
         result
     }

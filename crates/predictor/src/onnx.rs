@@ -7,7 +7,7 @@ use tract_onnx::prelude::*;
 use crate::bundle::{Architecture, Bundle, LstmShape, Normalisation, Ports};
 use crate::error::{PredictError, tract_message};
 use crate::history::{Corrected, History, check_buffer};
-use crate::predict::Predictor;
+use crate::predict::{Predictor, forecast_by_steps};
 
 /// Samples an LSTM predictor keeps to replay after a late correction.
 pub const LSTM_REPLAY: usize = 32;
@@ -540,17 +540,9 @@ impl Predictor for OnnxPredictor {
         let saved = self.progress.clone();
         let first_seq = self.first_seq;
         let next = self.progress.history.next_seq().unwrap_or(0);
-        let mut result = Ok(());
-        for (step, seq) in (next..).take(steps).enumerate() {
-            let (m, v) = (
-                &mut mean[step * n..(step + 1) * n],
-                &mut variance[step * n..(step + 1) * n],
-            );
-            result = self.predict_next(seq, m, v);
-            if result.is_err() {
-                break;
-            }
-        }
+        let result = forecast_by_steps(next, steps, n, mean, variance, |seq, m, v| {
+            self.predict_next(seq, m, v)
+        });
         self.progress = saved;
         self.first_seq = first_seq;
         result

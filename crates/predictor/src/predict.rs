@@ -59,3 +59,25 @@ pub trait Predictor: Send {
     /// `observe` may have any sequence number.
     fn reset(&mut self);
 }
+
+/// Writes a `steps × n` row-major forecast by calling `step(seq, mean_row,
+/// variance_row)` for `seq = first, first + 1, …`, stopping at the first
+/// error. For predictors whose forecast is, by definition, repeated
+/// `predict_next` on a saved copy of their state (the caller restores it).
+pub(crate) fn forecast_by_steps(
+    first: u64,
+    steps: usize,
+    n: usize,
+    mean: &mut [f64],
+    variance: &mut [f64],
+    mut step: impl FnMut(u64, &mut [f64], &mut [f64]) -> Result<(), PredictError>,
+) -> Result<(), PredictError> {
+    for (row, seq) in (first..).take(steps).enumerate() {
+        step(
+            seq,
+            &mut mean[row * n..(row + 1) * n],
+            &mut variance[row * n..(row + 1) * n],
+        )?;
+    }
+    Ok(())
+}

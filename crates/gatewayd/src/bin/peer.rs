@@ -9,8 +9,10 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use tactile_gatewayd::{Config, PeerOptions, run_peer};
-use tactile_signal::Side;
+use tactile_gatewayd::{Config, PeerOptions, TraceSource, run_peer};
+use tactile_signal::{
+    DelayConfig, Impairment, ImpairmentConfig, JitterConfig, LossConfig, Side, Task,
+};
 
 /// Replays one side's trace at its real rate into the gateway through a
 /// network impairment, and records what the gateway forwards of the other side.
@@ -29,10 +31,26 @@ struct Cli {
     /// Sequence number of the first sample.
     #[arg(long, default_value_t = 0)]
     start_sequence: u64,
-    /// Seed of the simulated trace and of the impairment.
+    /// Seed of the impairment.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Bernoulli loss probability.
+    /// What to replay: `sim` (the simulator on --task), `sim:<task>`, or a
+    /// trace file (an IoTactileSim `sDB.txt` or its directory, a `.npy`
+    /// array (n, 9), or delimited text with a header). A file is cycled.
+    #[arg(long, default_value = "sim")]
+    trace: String,
+    /// The simulator's task for `--trace sim` (e.g. TappingMaxStiffnessZ).
+    #[arg(long, default_value = "TappingMaxStiffnessZ")]
+    task: String,
+    /// Seed of the simulator (give both peers the same one: the two sides
+    /// of one simulation belong together).
+    #[arg(long, default_value_t = 0)]
+    trace_seed: u64,
+    /// The impairment as a TOML file in the signal crate's format
+    /// (`[loss] model = "gilbert-elliott" ...`); replaces the flags below.
+    #[arg(long, value_name = "FILE")]
+    impairment: Option<PathBuf>,
+    /// Bernoulli loss probability (the good state's, when bursts are on).
     #[arg(long, default_value_t = 0.0)]
     loss: f64,
     /// Probability per sample of entering a loss burst.
@@ -44,7 +62,8 @@ struct Cli {
     /// Constant delay, µs.
     #[arg(long, default_value_t = 0.0)]
     delay_us: f64,
-    /// Uniform extra delay, µs.
+    /// Standard deviation of the normal jitter around the delay, µs (the
+    /// delay is truncated at zero).
     #[arg(long, default_value_t = 0.0)]
     jitter_us: f64,
     /// Samples sent unimpaired at the start.
@@ -128,21 +147,17 @@ fn options(cli: &Cli) -> Result<PeerOptions> {
         "robot" => Side::Robot,
         other => anyhow::bail!("--side: expected `operator` or `robot`, got `{other}`"),
     };
-    for (name, p) in [("--loss", cli.loss), ("--burst-start", cli.burst_start)] {
-        anyhow::ensure!(
-            (0.0..=1.0).contains(&p),
-            "{name}: must lie in [0, 1], got {p}"
-        );
-    }
-    anyhow::ensure!(
-        cli.burst_length >= 1.0,
-        "--burst-length: must be at least 1, got {}",
-        cli.burst_length
-    );
-    anyhow::ensure!(
-        cli.delay_us >= 0.0 && cli.jitter_us >= 0.0,
-        "--delay-us and --jitter-us must be non-negative"
-    );
+    let impairment = impairment(cli)?;
+    let task = Task::from_name(&cli.task).with_context(|| {
+        let known: Vec<&str> = Task::ALL.iter().map(|t| t.folder()).collect();
+        format!(
+            "--task: unknown task `{}` (known: {})",
+            cli.task,
+            known.join(", ")
+        )
+    })?;
+    let trace = TraceSource::parse(&cli.trace, task, cli.trace_seed)
+        .map_err(|e| anyhow::anyhow!("--trace: {e}"))?;
     anyhow::ensure!(
         cli.malformed_every != Some(0),
         "--malformed-every: must be at least 1"
@@ -161,21 +176,66 @@ fn options(cli: &Cli) -> Result<PeerOptions> {
         samples: cli.samples,
         start_sequence: cli.start_sequence,
         period: Duration::from_nanos(config.direction(side).params.period_ns),
-        trace_seed: cli.seed,
-        impairment: tactile_gatewayd::interim::Impairment {
-            loss: cli.loss,
-            burst_start: cli.burst_start,
-            burst_length: cli.burst_length,
-            delay_us: cli.delay_us,
-            jitter_us: cli.jitter_us,
-            clean_start: cli.clean_start,
-            seed: cli.seed,
-        },
+        trace,
+        impairment,
+        impairment_seed: cli.seed,
+        clean_start: cli.clean_start,
         malformed_every: cli.malformed_every,
         duplicate_every: cli.duplicate_every,
         linger: Duration::from_millis(cli.linger_ms),
         wait_for_peers: cli.wait_for_peers_s.map(Duration::from_secs_f64),
         record: cli.record.clone(),
         record_sent: cli.record_sent.clone(),
+    })
+}
+
+/// The impairment from `--impairment FILE`, or built from the flags:
+/// Bernoulli loss, with `--burst-start` > 0 a Gilbert–Elliott chain whose
+/// good state loses with `--loss` and whose bad state (mean length
+/// `--burst-length`) loses everything; delay plus normal jitter.
+fn impairment(cli: &Cli) -> Result<Impairment> {
+    if let Some(path) = &cli.impairment {
+        let config = ImpairmentConfig::from_toml_path(path)?;
+        return config
+            .validate()
+            .with_context(|| format!("--impairment {}", path.display()));
+    }
+    anyhow::ensure!(
+        cli.burst_length >= 1.0,
+        "--burst-length: must be at least 1, got {}",
+        cli.burst_length
+    );
+    let loss = if cli.burst_start > 0.0 {
+        LossConfig::GilbertElliott {
+            p_good_to_bad: cli.burst_start,
+            p_bad_to_good: 1.0 / cli.burst_length,
+            loss_in_good: cli.loss,
+            loss_in_bad: 1.0,
+        }
+    } else if cli.loss > 0.0 {
+        LossConfig::Bernoulli {
+            probability: cli.loss,
+        }
+    } else {
+        LossConfig::None
+    };
+    let jitter = if cli.jitter_us > 0.0 {
+        JitterConfig::Normal {
+            std_ms: cli.jitter_us * 1e-3,
+        }
+    } else {
+        JitterConfig::None
+    };
+    let config = ImpairmentConfig {
+        loss,
+        delay: DelayConfig {
+            base_ms: cli.delay_us * 1e-3,
+            jitter,
+        },
+        ..ImpairmentConfig::default()
+    };
+    // The signal crate names the TOML field; say which flag set it.
+    config.validate().map_err(|e| {
+        anyhow::anyhow!("{e} (set by --loss/--burst-start/--burst-length/--delay-us/--jitter-us)")
     })
 }
