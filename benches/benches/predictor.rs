@@ -6,11 +6,15 @@
 //! every call's latency into an HDR histogram and prints one line per
 //! predictor and operation:
 //!
-//! * `predict`: `predict_next` right after a real sample, the gateway's
-//!   deadline-miss path (FC/ResNet: one network run; LSTM: one row copy
-//!   plus one streaming step feeding the provisional sample);
+//! * `prepare`: the prediction computed ahead of its deadline, as the
+//!   gateway does after forwarding a real sample (FC/ResNet: one network
+//!   run at batch 1; others: nothing);
+//! * `predict`: `predict_next` at the deadline after `prepare` (FC/ResNet:
+//!   a row copy; LSTM: a row copy plus one streaming step feeding the
+//!   provisional sample; GP: the posterior at the new features);
 //! * `observe`: a real sample arriving (LSTM: one streaming step; GP: the
-//!   O(n²) window update).
+//!   O(n²) window update);
+//! * `correct`: the late true sample replacing the prediction.
 //!
 //! Bundles are read from `models/<side>-<arch>/` (or `TACTILE_MODELS_DIR`);
 //! a missing bundle is skipped with a message.
@@ -30,6 +34,9 @@ use tactile_signal::{Schema, Side};
 const CHANNELS: usize = 9;
 const WARMUP: u64 = 2_000;
 const SAMPLES: u64 = 20_000;
+/// Wall time per predictor for the percentile pass (the inline-refit GP
+/// would take minutes for all `SAMPLES`).
+const BUDGET: std::time::Duration = std::time::Duration::from_secs(10);
 
 fn row(seq: u64) -> [f64; CHANNELS] {
     let t = seq as f64 * 1e-3;
@@ -74,6 +81,25 @@ fn predictors() -> Vec<(&'static str, Box<dyn Predictor>)> {
                 .expect("valid GP"),
             ),
         ),
+        (
+            // The paper's refit every 10 samples, inline: every 10th
+            // `observe` carries one hyperparameter optimisation, so its
+            // p99 is the refit's cost (the gateway runs it in the background).
+            "gp-refit",
+            Box::new(
+                OnlineGpPredictor::new(
+                    CHANNELS,
+                    GpConfig {
+                        window: 100,
+                        lags: 10,
+                        refit: RefitMode::Inline,
+                        refit_every: 10,
+                        ..GpConfig::default()
+                    },
+                )
+                .expect("valid GP"),
+            ),
+        ),
     ];
     for (name, arch) in [("fc", "fc"), ("resnet", "resnet"), ("lstm", "lstm")] {
         let dir = models_dir().join(format!("operator-{arch}"));
@@ -95,27 +121,46 @@ fn warm(p: &mut dyn Predictor) -> u64 {
 }
 
 fn percentiles() {
-    println!("predictor latency, batch 1, {SAMPLES} calls each (ns):");
+    println!("predictor latency, batch 1, up to {SAMPLES} calls or {BUDGET:?} each (ns):");
     for (name, mut p) in predictors() {
-        let mut predict = Histogram::<u64>::new(3).expect("histogram");
-        let mut observe = Histogram::<u64>::new(3).expect("histogram");
+        // Bounded (1 ns to 10 s) so that no sample is ever clamped.
+        let histogram = || Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).expect("bounds");
+        let [mut observe, mut prepare, mut predict, mut correct] = [(); 4].map(|()| histogram());
         let mut seq = warm(p.as_mut());
         let (mut m, mut v) = ([0.0; CHANNELS], [0.0; CHANNELS]);
-        for _ in 0..SAMPLES {
-            let r = row(seq);
+        let started = Instant::now();
+        let mut calls = 0;
+        while calls < SAMPLES && started.elapsed() < BUDGET {
+            calls += 1;
+            let (r, late) = (row(seq), row(seq + 1));
             let t0 = Instant::now();
-            p.observe(seq, &r).expect("observe");
+            p.observe(seq, black_box(&r)).expect("observe");
             let t1 = Instant::now();
-            p.predict_next(seq + 1, &mut m, &mut v).expect("predict");
+            p.prepare().expect("prepare");
             let t2 = Instant::now();
-            p.correct(seq + 1, &row(seq + 1)).expect("correct");
-            observe.saturating_record((t1 - t0).as_nanos() as u64);
-            predict.saturating_record((t2 - t1).as_nanos() as u64);
+            p.predict_next(seq + 1, &mut m, &mut v).expect("predict");
+            black_box((&m, &v));
+            let t3 = Instant::now();
+            p.correct(seq + 1, black_box(&late)).expect("correct");
+            let t4 = Instant::now();
+            for (h, d) in [
+                (&mut observe, t1 - t0),
+                (&mut prepare, t2 - t1),
+                (&mut predict, t3 - t2),
+                (&mut correct, t4 - t3),
+            ] {
+                h.saturating_record((d.as_nanos() as u64).max(1));
+            }
             seq += 2;
         }
-        for (what, h) in [("predict", &predict), ("observe", &observe)] {
+        for (what, h) in [
+            ("observe", &observe),
+            ("prepare", &prepare),
+            ("predict", &predict),
+            ("correct", &correct),
+        ] {
             println!(
-                "  {name:>8} {what:<8} p50 {:>8} p99 {:>8} p99.9 {:>8} max {:>9}",
+                "  {name:>8} {what:<8} p50 {:>8} p99 {:>8} p99.9 {:>8} max {:>9} ({calls} calls)",
                 h.value_at_quantile(0.5),
                 h.value_at_quantile(0.99),
                 h.value_at_quantile(0.999),
@@ -132,7 +177,7 @@ fn bench_predictors(c: &mut Criterion) {
         let (mut m, mut v) = ([0.0; CHANNELS], [0.0; CHANNELS]);
         // One real sample, then the prediction of the next one (which
         // arrives late and corrects it, keeping the history real).
-        group.bench_function(format!("{name}/observe+predict"), |b| {
+        group.bench_function(format!("{name}/observe+predict+correct"), |b| {
             b.iter(|| {
                 p.observe(seq, &row(seq)).expect("observe");
                 p.predict_next(seq + 1, &mut m, &mut v).expect("predict");

@@ -76,6 +76,8 @@ struct RawGateway {
     #[serde(default)]
     forward_late: bool,
     #[serde(default)]
+    predict_ahead: bool,
+    #[serde(default)]
     wait: WaitStrategy,
 }
 
@@ -151,6 +153,10 @@ struct RawPredictor {
     fallbacks: Vec<String>,
     #[serde(default = "default_variance_bound")]
     variance_bound: f64,
+    /// The online GP's settings when "gp" is a fallback (the predictor
+    /// crate's `GpSpec`, kebab-case, unknown fields rejected).
+    #[serde(default)]
+    gp: tactile_predictor::GpSpec,
 }
 
 fn default_fallbacks() -> Vec<String> {
@@ -339,8 +345,8 @@ impl Services {
 pub enum PredictorChoice {
     /// An ONNX network from a model bundle directory.
     Bundle(PathBuf),
-    /// The online Gaussian process.
-    Gp,
+    /// The online Gaussian process with these settings.
+    Gp(tactile_predictor::GpSpec),
     /// Linear extrapolation.
     Linear,
     /// Zero-order hold.
@@ -587,6 +593,7 @@ impl Resolver<'_> {
             reorder_capacity: g.reorder_capacity,
             score_window: g.score_window,
             forward_late: g.forward_late,
+            predict_ahead: g.predict_ahead,
             resync_gap: g.resync_gap,
             anchor_window: g.anchor_window,
         };
@@ -796,7 +803,13 @@ impl Resolver<'_> {
         }
         for (i, name) in p.fallbacks.iter().enumerate() {
             chain.push(match name.as_str() {
-                "gp" => PredictorChoice::Gp,
+                "gp" => {
+                    // Channel names and sizes are checked here, not at start.
+                    if let Err(e) = p.gp.to_config(&schema) {
+                        return Err(self.invalid(&field("predictor.gp"), e.to_string()));
+                    }
+                    PredictorChoice::Gp(p.gp.clone())
+                }
                 "linear" => PredictorChoice::Linear,
                 "zoh" => PredictorChoice::Zoh,
                 other => {
@@ -829,6 +842,7 @@ impl Resolver<'_> {
                 reorder_capacity: timing.reorder_capacity,
                 score_window: timing.score_window,
                 forward_late: timing.forward_late,
+                predict_ahead: timing.predict_ahead,
                 resync_gap: timing.resync_gap,
                 anchor_window: timing.anchor_window,
                 max_predictions: safety.max_predictions,
@@ -853,6 +867,8 @@ struct Timing {
     reorder_capacity: usize,
     score_window: usize,
     forward_late: bool,
+    predict_ahead: bool,
     resync_gap: u64,
     anchor_window: u64,
 }
+

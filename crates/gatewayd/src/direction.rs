@@ -25,6 +25,10 @@ pub struct DirectionParams {
     pub score_window: usize,
     /// Forward late true samples (flagged LATE) in addition to the substitute.
     pub forward_late: bool,
+    /// Compute the next prediction right after forwarding real samples
+    /// ([`Predictor::prepare`]), so a miss costs a copy; off, the network
+    /// runs at the deadline.
+    pub predict_ahead: bool,
     /// A sequence jump larger than this starts a new session.
     pub resync_gap: u64,
     /// Arrivals per re-estimate of the arrival schedule.
@@ -546,23 +550,29 @@ impl Direction {
 
     fn release(&mut self, now_ns: u64, sink: &mut impl DirectionSink) {
         let cap = self.pending.len() as u64;
-        loop {
-            let Some(s) = &self.session else { return };
+        let mut forwarded = false;
+        while let Some(s) = &self.session {
             let next = s.next_out;
             let slot = (next % cap) as usize;
             match self.pending[slot] {
                 Some(p) if p.sample.sequence == next => {
                     self.pending[slot] = None;
                     self.forward(now_ns, &p, sink);
+                    forwarded = true;
                 }
-                _ => return,
+                _ => break,
             }
+        }
+        if forwarded && self.params.predict_ahead {
+            // In the slack before the next deadline, compute the prediction
+            // a miss would publish, so that the miss costs a copy. A failure
+            // here resurfaces (and is counted) at the miss itself.
+            let _ = self.predictor.prepare();
         }
     }
 
     fn forward(&mut self, now_ns: u64, p: &Pending, sink: &mut impl DirectionSink) {
         let seq = p.sample.sequence;
-        self.observe_real(seq, p.sample.values());
         let mut out = p.sample;
         out.flags = SampleFlags::REAL.bits();
         out.predictor = PredictorId::None as u8;
@@ -582,6 +592,8 @@ impl Direction {
         s.last_output = out.values;
         s.next_out = seq + 1;
         sink.publish(&out);
+        // After publishing: the predictor's update is off the forwarding path.
+        self.observe_real(seq, p.sample.values());
         sink.record_output(now_ns, &out);
         self.metrics.forwarded += 1;
         self.metrics
@@ -748,6 +760,7 @@ mod tests {
             reorder_capacity: 16,
             score_window: 256,
             forward_late: false,
+            predict_ahead: true,
             resync_gap: 1000,
             anchor_window: 100,
             max_predictions,

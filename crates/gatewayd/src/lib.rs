@@ -45,7 +45,7 @@
 //! let n = schema.len();
 //! let params = DirectionParams {
 //!     period_ns: 1_000_000, slack_ns: 500_000, stream_timeout_ns: 100_000_000,
-//!     reorder_capacity: 8, score_window: 64, forward_late: false, resync_gap: 1000,
+//!     reorder_capacity: 8, score_window: 64, forward_late: false, predict_ahead: true, resync_gap: 1000,
 //!     anchor_window: 1000, max_predictions: 50, variance_limit: 1.0, force_ramp_ns: 50_000_000,
 //!     output_limit: schema.channels.iter().map(|c| c.limit).collect(),
 //!     accuracy_range: vec![1.0; n], schema,

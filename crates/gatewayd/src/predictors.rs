@@ -3,7 +3,7 @@
 //! over the bundle's network (when present), then the configured fallbacks.
 
 use crate::config::{PredictorChoice, PredictorPlan};
-use tactile_predictor::{GpSpec, PredictError, Predictor, PredictorSpec, VarianceBound};
+use tactile_predictor::{PredictError, Predictor, PredictorSpec, VarianceBound};
 use tactile_signal::Schema;
 
 /// A predictor plan could not be built (a bundle that fails validation, or
@@ -32,7 +32,7 @@ pub fn spec(plan: &PredictorPlan) -> PredictorSpec {
             PredictorChoice::Bundle(dir) => PredictorSpec::Onnx {
                 bundle: dir.clone(),
             },
-            PredictorChoice::Gp => PredictorSpec::Gp(GpSpec::default()),
+            PredictorChoice::Gp(gp) => PredictorSpec::Gp(gp.clone()),
             PredictorChoice::Linear => PredictorSpec::Linear {
                 residual_window: tactile_predictor::DEFAULT_RESIDUAL_WINDOW,
             },

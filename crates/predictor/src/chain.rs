@@ -338,6 +338,17 @@ impl Predictor for FallbackChain {
         Ok(())
     }
 
+    fn prepare(&mut self) -> Result<(), PredictError> {
+        // Every member the next prediction may fall through to; a member
+        // that cannot prepare fails (and is counted) at the prediction.
+        for (member, stale) in self.members.iter_mut().zip(&self.stale) {
+            if !*stale {
+                let _ = member.prepare();
+            }
+        }
+        Ok(())
+    }
+
     fn reset(&mut self) {
         self.ledger.clear();
         for member in &mut self.members {

@@ -567,6 +567,15 @@ impl Predictor for OnnxPredictor {
         }
     }
 
+    fn prepare(&mut self) -> Result<(), PredictError> {
+        // Window networks run here, once per anchor; the LSTM's forecast
+        // is already stored as each sample is fed.
+        if self.architecture.is_windowed() {
+            self.prepare_anchor()?;
+        }
+        Ok(())
+    }
+
     fn reset(&mut self) {
         self.progress.history.clear();
         self.progress.anchor = None;

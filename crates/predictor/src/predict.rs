@@ -55,6 +55,17 @@ pub trait Predictor: Send {
     /// the history the predictor keeps changes nothing and is not an error.
     fn correct(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError>;
 
+    /// Computes, ahead of its deadline, what the next
+    /// [`predict_next`](Predictor::predict_next) will return, so that the
+    /// call at the deadline is a copy. The gateway calls it after forwarding
+    /// real samples, in the slack before the next deadline. Changes no
+    /// history and no result; an error here is the error `predict_next`
+    /// would return. The default does nothing (for predictors whose
+    /// prediction is cheap).
+    fn prepare(&mut self) -> Result<(), PredictError> {
+        Ok(())
+    }
+
     /// Forget the history (and any carried network state); the next
     /// `observe` may have any sequence number.
     fn reset(&mut self);

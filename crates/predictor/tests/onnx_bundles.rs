@@ -112,6 +112,10 @@ fn check_side(side: Side) {
             let next = case.input.len() as u64;
             for k in 0..h {
                 let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
+                // Preparing ahead (every other step) changes no result.
+                if k % 2 == 0 {
+                    p.prepare().unwrap();
+                }
                 p.predict_next(next + k as u64, &mut mm, &mut vv).unwrap();
                 assert_eq!(&mm[..], &fm[k * n..(k + 1) * n], "{arch} row {k}");
                 assert_eq!(&vv[..], &fv[k * n..(k + 1) * n], "{arch} row {k}");
