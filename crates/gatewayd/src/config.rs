@@ -871,4 +871,3 @@ struct Timing {
     resync_gap: u64,
     anchor_window: u64,
 }
-

@@ -553,13 +553,17 @@ impl DirectionSink for Sink<'_> {
 
     fn record_input(&mut self, now_ns: u64, sample: &Sample) {
         if let Some(r) = self.recording {
-            r.sample(SampleTopic::In(self.side), self.wall(now_ns), sample);
+            r.sample(SampleTopic::new(self.side, true), self.wall(now_ns), sample);
         }
     }
 
     fn record_output(&mut self, now_ns: u64, sample: &Sample) {
         if let Some(r) = self.recording {
-            r.sample(SampleTopic::Out(self.side), self.wall(now_ns), sample);
+            r.sample(
+                SampleTopic::new(self.side, false),
+                self.wall(now_ns),
+                sample,
+            );
         }
     }
 
