@@ -10,17 +10,18 @@ from tactile.evaluate import EvalOptions, evaluate_recording  # noqa: E402
 from tactile.sfv import score_subsets_gp, sfv_result  # noqa: E402
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known gap (issue 4, open): on the Rust simulator's tapping task the GP oracle's own "
-    "horizon-1 forecast is worse than ZOH, so the network that mimics it is too "
-    "(NRMSE 0.285 vs 0.231); strict, so the suite fails once it passes",
-)
 def test_gp_sfv_fc_beats_zero_order_hold_on_nrmse_over_horizons_1_to_10():
+    """Issue 4. Selection by the GP scorer, oracle and network as in the pipeline, CI-sized.
+
+    On this task the scorer keeps positions and velocities (the force channels'
+    own history scores low: ZOH of an impact spike is worse than the mean), so
+    at horizons 1-3 the network, which cannot see the force, loses to the hold
+    of the force channels; from horizon 4 on and on average it must win.
+    """
     rec = simulate("tapping-max-stiffness-z", 24.0, seed=7)
     res = sfv_result(score_subsets_gp(rec, "operator", n_opt=80, n_cond=120, n_scale=400))
     selected = [list(rec.sides["operator"].channels).index(c) for c in res["selected"]]
-    opts = EvalOptions(methods=["zoh", "gp-sfv"], architectures=["fc"], seeds=1, epochs=6,
+    opts = EvalOptions(methods=["zoh", "gp-sfv"], architectures=["fc"], seeds=1, epochs=20,
                        max_train_windows=4000)
     rec_op = type(rec)(rec.name, {"operator": rec.sides["operator"]})
     rows, _ = evaluate_recording(rec_op, opts, selections={"operator": selected})

@@ -2,7 +2,7 @@ use serde::{Deserialize, Serialize};
 use tactile_signal::PredictorId;
 
 use crate::error::PredictError;
-use crate::history::{History, check_buffer};
+use crate::history::{History, check_outputs, check_sample};
 use crate::predict::Predictor;
 
 /// The uncertainty gate's bound on the predictive variance.
@@ -171,20 +171,7 @@ impl FallbackChain {
     }
 
     fn check_values(&self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
-        if values.len() != self.channels {
-            return Err(PredictError::ChannelCount {
-                expected: self.channels,
-                found: values.len(),
-            });
-        }
-        if let Some((channel, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(PredictError::NonFinite {
-                seq,
-                channel,
-                value,
-            });
-        }
-        Ok(())
+        check_sample(self.channels, seq, values)
     }
 
     /// Whether an error means the member cannot predict yet or right now, as
@@ -231,8 +218,7 @@ impl Predictor for FallbackChain {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let n = self.channels;
-        check_buffer("mean", mean, n)?;
-        check_buffer("variance", variance, n)?;
+        check_outputs(mean, variance, n)?;
         self.ledger.check_next(seq)?;
         let mut chosen: Option<(usize, f64)> = None;
         let mut last_error = None;
@@ -286,8 +272,7 @@ impl Predictor for FallbackChain {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let len = steps * self.channels;
-        check_buffer("mean", mean, len)?;
-        check_buffer("variance", variance, len)?;
+        check_outputs(mean, variance, len)?;
         if self.scratch_mean.len() < len {
             self.scratch_mean.resize(len, 0.0);
             self.scratch_variance.resize(len, 0.0);

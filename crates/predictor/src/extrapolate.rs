@@ -1,7 +1,7 @@
 use tactile_signal::PredictorId;
 
 use crate::error::PredictError;
-use crate::history::{History, check_buffer};
+use crate::history::{History, check_outputs};
 use crate::predict::Predictor;
 
 /// Residuals used for the innovation variance when none is configured.
@@ -129,8 +129,7 @@ impl Extrapolation {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let n = self.history.channels();
-        check_buffer("mean", mean, steps * n)?;
-        check_buffer("variance", variance, steps * n)?;
+        check_outputs(mean, variance, steps * n)?;
         let have = self.history.len();
         if have < self.needed() {
             return Err(PredictError::NotEnoughHistory {

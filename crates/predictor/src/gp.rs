@@ -10,7 +10,7 @@ use tactile_gp::{
 use tactile_signal::PredictorId;
 
 use crate::error::PredictError;
-use crate::history::{Corrected, History, check_buffer};
+use crate::history::{Corrected, History, check_outputs};
 use crate::predict::{Predictor, forecast_by_steps};
 
 /// Where the hyperparameter refit runs.
@@ -617,8 +617,7 @@ impl Predictor for OnlineGpPredictor {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let n = self.channels;
-        check_buffer("mean", mean, n)?;
-        check_buffer("variance", variance, n)?;
+        check_outputs(mean, variance, n)?;
         self.state.history.check_next(seq)?;
         let have = self.state.pairs.len();
         if have < self.config.min_pairs || self.state.history.len() < self.config.lags {
@@ -657,8 +656,7 @@ impl Predictor for OnlineGpPredictor {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let n = self.channels;
-        check_buffer("mean", mean, steps * n)?;
-        check_buffer("variance", variance, steps * n)?;
+        check_outputs(mean, variance, steps * n)?;
         let saved = self.state.clone();
         let first = self.state.history.next_seq().unwrap_or(0);
         let result = forecast_by_steps(first, steps, n, mean, variance, |seq, m, v| {

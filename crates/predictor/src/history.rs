@@ -75,20 +75,7 @@ impl History {
 
     /// Checks that `values` is one finite sample of this side.
     pub(crate) fn check_values(&self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
-        if values.len() != self.channels {
-            return Err(PredictError::ChannelCount {
-                expected: self.channels,
-                found: values.len(),
-            });
-        }
-        if let Some((channel, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(PredictError::NonFinite {
-                seq,
-                channel,
-                value,
-            });
-        }
-        Ok(())
+        check_sample(self.channels, seq, values)
     }
 
     /// Checks that `seq` is the sample right after the history.
@@ -211,6 +198,34 @@ impl History {
         out.iter_mut().for_each(|v| *v /= count as f64);
         Some(count)
     }
+}
+
+/// Checks that `values` is one finite sample of `channels` channels.
+pub(crate) fn check_sample(channels: usize, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+    if values.len() != channels {
+        return Err(PredictError::ChannelCount {
+            expected: channels,
+            found: values.len(),
+        });
+    }
+    if let Some((channel, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(PredictError::NonFinite {
+            seq,
+            channel,
+            value,
+        });
+    }
+    Ok(())
+}
+
+/// Checks the `mean` and `variance` buffers of a call that writes `needed` values each.
+pub(crate) fn check_outputs(
+    mean: &[f64],
+    variance: &[f64],
+    needed: usize,
+) -> Result<(), PredictError> {
+    check_buffer("mean", mean, needed)?;
+    check_buffer("variance", variance, needed)
 }
 
 /// Checks that an output buffer holds at least `needed` values.

@@ -6,7 +6,7 @@ use tract_onnx::prelude::*;
 
 use crate::bundle::{Architecture, Bundle, LstmShape, Normalisation, Ports};
 use crate::error::{PredictError, tract_message};
-use crate::history::{Corrected, History, check_buffer};
+use crate::history::{Corrected, History, check_outputs};
 use crate::predict::{Predictor, forecast_by_steps};
 
 /// Samples an LSTM predictor keeps to replay after a late correction.
@@ -514,8 +514,7 @@ impl Predictor for OnnxPredictor {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let n = self.channels;
-        check_buffer("mean", mean, n)?;
-        check_buffer("variance", variance, n)?;
+        check_outputs(mean, variance, n)?;
         self.progress.history.check_next(seq)?;
         let row = self.prepare_anchor()?;
         let anchor = self
@@ -535,8 +534,7 @@ impl Predictor for OnnxPredictor {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let n = self.channels;
-        check_buffer("mean", mean, steps * n)?;
-        check_buffer("variance", variance, steps * n)?;
+        check_outputs(mean, variance, steps * n)?;
         let saved = self.progress.clone();
         let first_seq = self.first_seq;
         let next = self.progress.history.next_seq().unwrap_or(0);

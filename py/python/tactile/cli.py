@@ -280,7 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-windows", type=int, default=12000, help="subsample training windows")
     s.add_argument("--threads", type=int, default=1)
     s.add_argument("--optimizer", choices=("auto", "sgd", "adam"), default="auto",
-                   help="auto: SGD (paper) for fc/resnet, Adam for lstm")
+                   help="auto: Adam for every architecture; sgd: the paper's SGD (momentum 0.9), "
+                        "which stalls at the zero-order hold within a CPU budget (train.make_optimiser)")
     s.add_argument("--lr", type=float, help="learning rate (default 0.01 SGD, 1e-3 Adam)")
     s.add_argument("--out", required=True, help="output directory (trained.pt, checkpoints/)")
     s.add_argument("--export", help="also write a bundle to this directory")

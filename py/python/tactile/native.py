@@ -142,9 +142,14 @@ def shapley_values(scores: np.ndarray, players: list[str]) -> np.ndarray:
 _SV_BOUNDS = (1e-3, 1e2)
 # Targets are standardised residuals (unit variance). With ~90 ARD length scales
 # and a few hundred windows the likelihood otherwise prefers an interpolating,
-# near-zero-noise fit that is overconfident and, on contact forces of the Rust
-# simulator, worse than the zero-order hold (robot f_x NRMSE 2.4 against 0.3).
-_NV_BOUNDS = (1e-2, 1e1)
+# near-zero-noise fit that is overconfident and worse than the zero-order hold.
+# Contact forces make it worse: out of contact the force and its residual are
+# exactly zero, so the likelihood drives the noise to the bound although the
+# force is noisy in contact (heteroscedastic noise; robot f_x NRMSE 2.4 against
+# 0.3 with no floor). With a floor of 0.1 (the GP claims to explain at most
+# 90 % of the residual variance) the oracle beats the hold on the tapping task
+# (see tactile/oracle.py); 1e-2 left its forces worse than the hold (issue 4).
+_NV_BOUNDS = (1e-1, 1e1)
 _LS_BOUNDS = (1e-2, 1e3)
 _MAX_ITERATIONS = 50
 

@@ -5,8 +5,9 @@ normalisation, windows of W = 10 selected channels, the oracle
 (:class:`tactile.oracle.WindowGp`, subset of data) labels every training and
 validation window with its posterior ``N(mu_P, sigma_P^2)``; the network is
 trained on those labels only (it never sees a ground-truth target) with the
-loss ``mean JSD(P_GP || Q_NN)`` of :func:`tactile.jsd.jsd_monte_carlo`, by SGD
-(momentum 0.9, lr 0.01, batch 32; Adam for the LSTM, see :func:`make_optimiser`), early-stopped on the validation
+loss ``mean JSD(P_GP || Q_NN)`` of :func:`tactile.jsd.jsd_monte_carlo`, batch 32,
+by Adam (lr 1e-3; the paper's SGD with ``optimizer="sgd"``, see
+:func:`make_optimiser` for why it is not the default), early-stopped on the validation
 JSD against the oracle, seeded, with a tqdm bar and a checkpoint of the best
 epoch.
 
@@ -134,18 +135,25 @@ class TrainedModel:
 
 
 def make_optimiser(model, config: TrainConfig):
-    """SGD (momentum 0.9, lr 0.01: the paper) for FC and ResNet; Adam (lr 1e-3) for the LSTM.
+    """Adam (lr 1e-3) under ``optimizer="auto"``; ``"sgd"`` is the paper's SGD (momentum 0.9, lr 0.01).
 
-    ``optimizer="auto"`` picks per architecture: with plain SGD at lr 0.01 the
-    LSTM stays at the zero-order hold within a CPU budget of epochs (3 epochs
-    on the tapping task: p_z RMSE 0.078 against the oracle with SGD, 0.009
-    with Adam), while FC and ResNet train with the paper's SGD.
+    The paper trains with SGD. Within a CPU budget of epochs plain SGD leaves
+    every architecture at its initialisation, the zero-order hold (the head
+    starts there): on the tapping task (operator, GP+SFV channels, 4000
+    windows, issue 4) FC with SGD reaches test NRMSE 0.29 after 6 epochs and
+    0.28 after 12 (ZOH 0.23; its f_z, which it must infer from position,
+    stays at 0.83-0.86, i.e. untrained), lr 0.05 or gradient clipping change
+    nothing, while Adam reaches 0.23 after 6 epochs and 0.20 after 20 (the
+    oracle it mimics: 0.18). The LSTM had the same problem (3 epochs: p_z RMSE
+    0.078 against the oracle with SGD, 0.009 with Adam). The loss, batch size
+    and targets stay the paper's; only the step rule differs. LeFo uses the
+    same rule, so the baseline is not handicapped.
     """
     import torch
 
     kind = config.optimizer
     if kind == "auto":
-        kind = "adam" if config.architecture == "lstm" else "sgd"
+        kind = "adam"
     if kind == "sgd":
         return torch.optim.SGD(model.parameters(), lr=config.lr or 0.01, momentum=config.momentum)
     if kind == "adam":
