@@ -10,7 +10,9 @@
 //! time mostly measures the scheduler; CPU time measures the code.
 
 use std::hint::black_box;
+use std::time::Duration;
 
+use criterion::measurement::Measurement;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tactile_benches::ThreadCpuTime;
 use tactile_sfv::{Coalition, Parallelism, SamplingOptions, SubsetScores, evaluate_all};
