@@ -20,7 +20,15 @@ use tactile_gatewayd::{
 };
 use tactile_signal::{Sample, Schema, Side};
 
-fn config(prefix: &str, wait: &str) -> Config {
+/// The bench gateway's config; `predictor(side)` is the body of that
+/// side's `[*.predictor]` table and `extra` goes into `[gateway]`.
+fn config_with(
+    prefix: &str,
+    wait: &str,
+    predictor: impl Fn(&str) -> String,
+    extra: &str,
+) -> Config {
+    let (operator_predictor, robot_predictor) = (predictor("operator"), predictor("robot"));
     let text = format!(
         r#"
 [gateway]
@@ -29,6 +37,7 @@ sample-period-us = 1000
 deadline-slack-us = 500
 stream-timeout-ms = 5000
 wait = "{wait}"
+{extra}
 [services]
 operator-in = "{prefix}/operator/in"
 operator-out = "{prefix}/operator/out"
@@ -36,14 +45,14 @@ robot-in = "{prefix}/robot/in"
 robot-out = "{prefix}/robot/out"
 stats = "{prefix}/stats"
 [operator.predictor]
-fallbacks = ["linear"]
+{operator_predictor}
 [operator.safety]
 max-predictions = 1000000
 variance-limit = 1e9
 force-ramp-ms = 100
 force-limit = 20.0
 [robot.predictor]
-fallbacks = ["linear"]
+{robot_predictor}
 [robot.safety]
 max-predictions = 1000000
 variance-limit = 1e9
@@ -55,6 +64,26 @@ log-interval-s = 3600
 "#
     );
     Config::parse(&text, std::path::Path::new("bench.toml")).expect("bench config")
+}
+
+fn config(prefix: &str, wait: &str) -> Config {
+    config_with(prefix, wait, |_| LINEAR.to_owned(), "")
+}
+
+/// A side's `[*.predictor]` table body, by side name.
+type PredictorTable = dyn Fn(&str) -> String;
+
+const LINEAR: &str = r#"fallbacks = ["linear"]"#;
+
+/// The shipped ResNet bundle of `side` in front of linear extrapolation, as
+/// in edge.toml.
+fn bundle_predictor(side: &str) -> String {
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../models/{side}-resnet"));
+    format!(
+        "bundle = {:?}\nrequire-bundle = true\n{LINEAR}",
+        dir.display().to_string()
+    )
 }
 
 /// A forwarder thread: the gateway, or a relay that republishes as is.
@@ -229,36 +258,82 @@ fn pass_through(c: &mut Criterion) {
 /// Sends at the real 1 kHz rate, leaving out every fifth sample, and reads
 /// the gateway's own deadline-to-publication histogram.
 fn missed_deadline(_c: &mut Criterion) {
-    for wait in ["spin", "event"] {
-        let prefix = format!("bench{}-miss-{wait}", std::process::id());
+    let have_bundles = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models/operator-resnet/bundle.json")
+        .is_file();
+    if !have_bundles {
+        eprintln!("skipping the ResNet cases: models/operator-resnet is missing");
+    }
+    let linear = |_: &str| LINEAR.to_owned();
+    let mut cases: Vec<(&str, &str, bool, &PredictorTable)> = vec![
+        ("spin, linear", "spin", false, &linear),
+        ("event, linear", "event", false, &linear),
+    ];
+    if have_bundles {
+        cases.push((
+            "spin, resnet at the deadline",
+            "spin",
+            false,
+            &bundle_predictor,
+        ));
+        cases.push((
+            "spin, resnet predict-ahead",
+            "spin",
+            true,
+            &bundle_predictor,
+        ));
+    }
+    for (label, wait, ahead, predictor) in cases {
+        let prefix = format!(
+            "bench{}-miss-{}",
+            std::process::id(),
+            label.replace([' ', ','], "")
+        );
         let (node, _, _) =
             tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
-        let gateway = Forwarder::gateway(config(&prefix, wait));
+        let config = config_with(
+            &prefix,
+            wait,
+            predictor,
+            &format!("predict-ahead = {ahead}"),
+        );
+        let gateway = Forwarder::gateway(config);
         let client = Client::new(
             &node,
             &format!("{prefix}/operator/in"),
             &format!("{prefix}/operator/out"),
         );
+        // A realistic stream (the networks were trained on the simulator):
+        // the simulated operator of the tapping task.
+        let sim = tactile_signal::simulate(
+            tactile_signal::Task::TappingMaxStiffnessZ,
+            &tactile_signal::SimConfig::default(),
+            5.5,
+            0,
+        )
+        .expect("simulation");
         let t0 = monotonic_ns() + 1_000_000;
-        let values = client.values.clone();
         for k in 0..5000u64 {
             while monotonic_ns() < t0 + k * 1_000_000 {
                 while client.rx.receive().expect("receive").is_some() {}
                 std::hint::spin_loop();
             }
             if k % 5 != 4 {
-                let s = Sample::real(Side::Operator, k, monotonic_ns(), &values).expect("sample");
+                let row = sim.operator_row(k as usize);
+                let s = Sample::real(Side::Operator, k, monotonic_ns(), row).expect("sample");
                 client.tx.send(&s).expect("send");
             }
         }
         let summary = gateway.finish().expect("summary");
         let d = &summary.stats.directions[0];
         println!(
-            "[{wait}] missed deadline -> substitute published: p50 {:.2} us  p99 {:.2} us  max {:.2} us over {} substitutes (target p99 <= 50 us)",
+            "[{label}] missed deadline -> substitute published: p50 {:.2} us  p99 {:.2} us  max {:.2} us over {} substitutes, last by {} ({} predictor errors) (target p99 <= 50 us)",
             d.substitution_delay_p50_ns as f64 / 1e3,
             d.substitution_delay_p99_ns as f64 / 1e3,
             d.substitution_delay_max_ns as f64 / 1e3,
-            d.substituted
+            d.substituted,
+            d.predictor,
+            d.predictor_errors
         );
     }
 }

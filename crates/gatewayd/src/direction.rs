@@ -111,6 +111,13 @@ pub trait DirectionSink {
     fn record_output(&mut self, now_ns: u64, sample: &Sample);
     /// Report an event.
     fn event(&mut self, now_ns: u64, event: DirectionEvent);
+    /// The time now on the clock of `now_ns`, read after a substitute is
+    /// published, so the substitution delay includes the prediction and the
+    /// publish. `None` (the default, for deterministic drivers) counts the
+    /// delay up to the poll that found the miss.
+    fn clock_ns(&mut self) -> Option<u64> {
+        None
+    }
 }
 
 /// Counters and histograms of one direction.
@@ -467,9 +474,10 @@ impl Direction {
                 return;
             }
             self.substitute(now_ns, next, sink);
+            let published_ns = sink.clock_ns().unwrap_or(now_ns);
             self.metrics
                 .substitution_delay_ns
-                .saturating_record((now_ns - deadline).max(1));
+                .saturating_record(published_ns.saturating_sub(deadline).max(1));
             self.release(now_ns, sink);
         }
     }

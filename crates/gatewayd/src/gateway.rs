@@ -542,6 +542,10 @@ impl Sink<'_> {
 }
 
 impl DirectionSink for Sink<'_> {
+    fn clock_ns(&mut self) -> Option<u64> {
+        Some(monotonic_ns())
+    }
+
     fn publish(&mut self, sample: &Sample) {
         if let Err(e) = self.tx.send(sample) {
             *self.publish_errors += 1;

@@ -88,6 +88,8 @@ pub struct FallbackChain {
     /// Members whose history fell out of step (a failed prediction); they
     /// restart from the next real sample.
     stale: Vec<bool>,
+    /// Members that could not predict in the current `predict_next`.
+    failed: Vec<bool>,
     scratch_mean: Vec<f64>,
     scratch_variance: Vec<f64>,
     last_source: usize,
@@ -135,12 +137,14 @@ impl FallbackChain {
         }
         bound.check(channels)?;
         let stale = vec![false; members.len()];
+        let failed = stale.clone();
         Ok(FallbackChain {
             members,
             bound,
             channels,
             ledger: History::new(0, LEDGER_CAPACITY),
             stale,
+            failed,
             scratch_mean: vec![0.0; channels],
             scratch_variance: vec![0.0; channels],
             last_source: 0,
@@ -244,10 +248,22 @@ impl Predictor for FallbackChain {
                     }
                 }
                 Err(e) if Self::member_cannot_predict(&e) => {
-                    self.stale[i] = true;
+                    self.failed[i] = true;
                     last_error = Some(e);
                 }
                 Err(e) => return Err(e),
+            }
+        }
+        // A member that could not predict (not enough history yet, most
+        // often) is given the chosen prediction as its sample `seq`, so its
+        // history stays in step with the stream instead of restarting at
+        // the next real sample; a stream that misses every few samples would
+        // otherwise never let it fill its window. It holds that value as
+        // real: a late correction of `seq` does not reach it.
+        for i in 0..count {
+            if std::mem::take(&mut self.failed[i]) {
+                let fed = chosen.is_some() && self.members[i].observe(seq, &mean[..n]).is_ok();
+                self.stale[i] = !fed;
             }
         }
         match chosen {
@@ -316,8 +332,10 @@ impl Predictor for FallbackChain {
         self.check_values(seq, values)?;
         self.ledger.correct(seq, &[])?;
         for (member, stale) in self.members.iter_mut().zip(&mut self.stale) {
-            if !*stale && member.correct(seq, values).is_err() {
-                *stale = true;
+            match member.correct(seq, values) {
+                // The member was fed the chain's prediction for `seq` as real.
+                Ok(()) | Err(PredictError::NotProvisional { .. }) => {}
+                Err(_) => *stale = true,
             }
         }
         Ok(())

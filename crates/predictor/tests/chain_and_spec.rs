@@ -144,3 +144,30 @@ fn build_errors_name_the_field() {
     );
     assert_eq!(field_of("kind = \"gp\"\nlags = 0"), "lags");
 }
+
+#[test]
+fn a_member_short_of_history_is_kept_in_step_by_the_chosen_prediction() {
+    // Every other sample is missing from the start. The line needs two
+    // samples; it first fails, is fed the hold's prediction for the missing
+    // sample, and from then on predicts: it does not restart (and fail
+    // again) at every real sample.
+    let mut p = chain(VarianceBound::Scalar(1e6));
+    let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+    let mut sources = Vec::new();
+    for seq in 0..12u64 {
+        let row = [seq as f64, 1.0];
+        if seq % 2 == 0 {
+            p.observe(seq, &row).unwrap();
+        } else {
+            p.predict_next(seq, &mut m, &mut v).unwrap();
+            sources.push(p.last_source());
+            // The late truth reaches the members that predicted it.
+            p.correct(seq, &row).unwrap();
+        }
+    }
+    assert_eq!(sources[0], PredictorId::Zoh);
+    assert!(
+        sources[2..].iter().all(|&s| s == PredictorId::Linear),
+        "{sources:?}"
+    );
+}
