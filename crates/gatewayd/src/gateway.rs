@@ -476,7 +476,7 @@ impl State {
         if let Some(r) = &self.recording {
             r.stats(
                 self.wall(now),
-                serde_json::to_string(&snapshot).unwrap_or_default(),
+                serde_json::to_value(&snapshot).unwrap_or_default(),
             );
         }
         if let Some(p) = &self.prometheus {
@@ -607,7 +607,7 @@ impl DirectionSink for Sink<'_> {
         if let Some(r) = self.recording {
             let mut json = json;
             json["t_ns"] = serde_json::Value::from(self.wall(now_ns));
-            r.event(self.wall(now_ns), json.to_string());
+            r.event(self.wall(now_ns), json);
         }
     }
 }

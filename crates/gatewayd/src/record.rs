@@ -39,7 +39,7 @@ enum Record {
     Json {
         stats: bool,
         log_ns: u64,
-        text: String,
+        value: serde_json::Value,
     },
 }
 
@@ -107,20 +107,20 @@ impl Recording {
     }
 
     /// Records a JSON event on `/events`.
-    pub fn event(&self, log_ns: u64, text: String) {
+    pub fn event(&self, log_ns: u64, value: serde_json::Value) {
         self.send(Record::Json {
             stats: false,
             log_ns,
-            text,
+            value,
         });
     }
 
     /// Records a JSON stats snapshot on `/stats`.
-    pub fn stats(&self, log_ns: u64, text: String) {
+    pub fn stats(&self, log_ns: u64, value: serde_json::Value) {
         self.send(Record::Json {
             stats: true,
             log_ns,
-            text,
+            value,
         });
     }
 
@@ -166,19 +166,15 @@ fn write_loop(
                 sample,
             }) => recorder.write_sample(topic, log_ns, &sample)?,
             Ok(Record::Json {
-                stats,
+                stats: true,
                 log_ns,
-                text,
-            }) => {
-                // The loop hands over JSON text it wrote itself.
-                let value: serde_json::Value =
-                    serde_json::from_str(&text).unwrap_or(serde_json::Value::String(text));
-                if stats {
-                    recorder.write_stats(log_ns, &value)?;
-                } else {
-                    recorder.write_event(log_ns, &value)?;
-                }
-            }
+                value,
+            }) => recorder.write_stats(log_ns, &value)?,
+            Ok(Record::Json {
+                stats: false,
+                log_ns,
+                value,
+            }) => recorder.write_event(log_ns, &value)?,
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
         }

@@ -281,13 +281,7 @@ impl<W: Write + Seek> Recorder<W> {
         log_time_ns: u64,
         event: &impl serde::Serialize,
     ) -> Result<(), RecordingError> {
-        let data = serde_json::to_vec(event).map_err(|source| RecordingError::Json {
-            topic: EVENTS_TOPIC,
-            index: self.sequences[4] as usize,
-            source,
-        })?;
-        let channel = self.events_channel;
-        self.write(4, channel, log_time_ns, log_time_ns, &data)
+        self.write_json(4, EVENTS_TOPIC, self.events_channel, log_time_ns, event)
     }
 
     /// Appends a JSON statistics record.
@@ -296,13 +290,24 @@ impl<W: Write + Seek> Recorder<W> {
         log_time_ns: u64,
         stats: &impl serde::Serialize,
     ) -> Result<(), RecordingError> {
-        let data = serde_json::to_vec(stats).map_err(|source| RecordingError::Json {
-            topic: STATS_TOPIC,
-            index: self.sequences[5] as usize,
+        self.write_json(5, STATS_TOPIC, self.stats_channel, log_time_ns, stats)
+    }
+
+    /// Serialises `value` and appends it to the JSON topic at `slot`.
+    fn write_json(
+        &mut self,
+        slot: usize,
+        topic: &'static str,
+        channel: u16,
+        log_time_ns: u64,
+        value: &impl serde::Serialize,
+    ) -> Result<(), RecordingError> {
+        let data = serde_json::to_vec(value).map_err(|source| RecordingError::Json {
+            topic,
+            index: self.sequences[slot] as usize,
             source,
         })?;
-        let channel = self.stats_channel;
-        self.write(5, channel, log_time_ns, log_time_ns, &data)
+        self.write(slot, channel, log_time_ns, log_time_ns, &data)
     }
 
     /// Closes the current chunk and flushes it to the OS: everything written
