@@ -123,6 +123,10 @@ def export_bundle(trained, out_dir: str | Path, golden_windows: np.ndarray, sche
             "seed": cfg.seed,
         },
     }
+    history = getattr(trained, "history_names", None)
+    if history is not None and list(history) != list(trained.input_names):
+        # Informational (the graph does the selection): the inputs whose window the network reads.
+        meta["training"]["history_channels"] = list(history)
     if cfg.architecture == "lstm":
         meta["lstm"] = {"layers": trained.model.layers, "hidden": trained.model.hidden}
     _export_onnx(trained, out / "model.onnx")

@@ -153,7 +153,10 @@ def cmd_train(args) -> int:
 
         trained = train_lefo(rec, args.side, cfg, own_inputs=inputs if method == "lefo-sfv" else None)
     else:
-        trained = train_gp_nn(rec, args.side, inputs, cfg)
+        # GP+SFV reads every channel's last sample and the selected channels' windows.
+        history = inputs if method == "gp-sfv" else None
+        trained = train_gp_nn(rec, args.side, range(len(CHANNELS)) if history else inputs, cfg,
+                              history=history)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.save({"trained": trained, "recording": rec.name}, out / "trained.pt")

@@ -14,6 +14,8 @@ Metrics per channel and horizon step (``y`` real, ``y_hat`` predicted,
 - ``acc_range`` share with ``|y_hat - y| <= 0.1 (P99 - P1)`` of the channel on
   the training split (the headline metric);
 - ``rmse``, ``nrmse`` (RMSE / training std of the channel);
+  ``acc_range`` and ``nrmse`` are NaN for a channel constant on the training
+  split, which the report's averages over channels leave out;
 - ``nlpd`` mean ``1/2 log(2 pi var) + (y - y_hat)^2 / (2 var)`` and ``cov95``
   share with ``|y - y_hat| <= 1.96 sqrt(var)`` (probabilistic methods only).
 
@@ -48,7 +50,8 @@ def channel_metrics(y: np.ndarray, y_hat: np.ndarray, var: np.ndarray | None, rn
     err = y_hat - y
     out = {
         "acc_rel": (np.abs(err) / (np.abs(y) + 1e-8) < 0.1).mean(0),
-        "acc_range": (np.abs(err) <= 0.1 * rng99).mean(0),
+        # NaN where the channel's training range is empty (see _stream).
+        "acc_range": np.where(np.isnan(rng99), np.nan, (np.abs(err) <= 0.1 * rng99).mean(0)),
         "rmse": np.sqrt((err**2).mean(0)),
     }
     out["nrmse"] = out["rmse"] / std
@@ -100,8 +103,13 @@ def _stream(values: np.ndarray, window: int, horizon: int, norm: Normaliser | No
     start = len(sp.validation)
     origins = np.arange(start + window, len(raw) - horizon + 1, horizon)
     p99, p1 = np.percentile(sp.train, 99, axis=0), np.percentile(sp.train, 1, axis=0)
-    rng99 = np.where(p99 - p1 > 0, p99 - p1, 1e-12)
-    std = np.where(sp.train.std(0) > 0, sp.train.std(0), 1.0)
+    # A channel constant on the training split (force in a free-air task) has
+    # no range and no std: acc_range and NRMSE are undefined there (NaN, left
+    # out of the averages over channels) instead of a zero tolerance that
+    # fails every prediction but an exact hold. RMSE still reports it.
+    rng99 = np.where(p99 - p1 > 0, p99 - p1, np.nan)
+    train_std = sp.train.std(0)
+    std = np.where(train_std > 0, train_std, np.nan)
     return _Stream(raw, normaliser.apply(raw), origins, normaliser, rng99, std)
 
 
@@ -204,9 +212,9 @@ def _train_and_predict(rec, side, method, cfg, selected, s: _Stream, window: int
     from tactile.train import predict_normalised, train_gp_nn
 
     if method in ("gp-nn", "gp-sfv"):
-        inputs = list(range(len(rec.sides[side].channels))) if method == "gp-nn" else selected
-        trained = train_gp_nn(rec, side, inputs, cfg)
-        x = _windows_at(s.norm, s.origins, window, list(inputs))
+        inputs = list(range(len(rec.sides[side].channels)))
+        trained = train_gp_nn(rec, side, inputs, cfg, history=selected if method == "gp-sfv" else None)
+        x = _windows_at(s.norm, s.origins, window, inputs)
         mean, var = predict_normalised(trained.model, x)
         return mean, var, trained.train_seconds + trained.oracle_seconds
     from tactile.lefo import lefo_windows, train_lefo

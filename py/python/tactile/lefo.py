@@ -17,7 +17,13 @@ trained term replaces each neighbour count ``n_i = #{j: |d_ij| < eps_i}`` by
 estimator used for reporting. The original's alternating min-max between the
 two utilities is folded into this one weighted objective.
 
-LeFo+SFV is the same with the input restricted to the SFV-selected channels.
+LeFo+SFV is the same with the input restricted to the SFV-selected channels
+in the way GP+SFV is (:mod:`tactile.models`, history channels): the network
+reads the window of the selected own-side channels and of the other side,
+and only the last sample of the own-side channels SFV leaves out, which it
+holds through the skip. The two SFV methods thus differ only in their
+training target (real samples with KL + MI against the GP posterior with
+the JSD).
 """
 
 from __future__ import annotations
@@ -121,14 +127,15 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     if side not in rec.sides:
         raise ValueError(f"recording {rec.name!r} has no {side} side")
     started = time.perf_counter()
-    sel = {}
-    if own_inputs is not None:
-        sel[side] = list(own_inputs)
-    if other_inputs is not None:
-        for s in rec.sides:
-            if s != side:
-                sel[s] = list(other_inputs)
-    picked = _inputs(rec, side, sel)
+    picked = _inputs(rec, side, None)
+    # The SFV restriction picks the channels whose window the network reads.
+    keep = {side: None if own_inputs is None else {int(i) for i in own_inputs}}
+    for s in rec.sides:
+        if s != side:
+            keep[s] = None if other_inputs is None else {int(i) for i in other_inputs}
+    history_pos = [p for p, (s, i) in enumerate(picked) if keep[s] is None or i in keep[s]]
+    if not history_pos:
+        raise ValueError("LeFo needs at least one input channel with its window")
     n = len(rec)
     sp = split_chronological(np.arange(n))
     x_all, in_norm = _stack(rec, picked, None)
@@ -149,8 +156,9 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     own = [i for s, i in picked if s == side]
     hold_gp = WindowGp(own, len(out_names), hz)
     hold_gp.fit_scale(np.asarray(tx)[:, :, : len(own)], np.asarray(ty))
+    history_names = [in_names[p] for p in history_pos]
     model = build_model(config.architecture, w, hz, in_names, out_names, dropout=config.dropout,
-                        scale=hold_gp.scale)
+                        scale=hold_gp.scale, history=history_names)
     opt = make_optimiser(model, config)
     f32 = torch.float32
     tx, ty = torch.tensor(np.asarray(tx), dtype=f32), torch.tensor(np.asarray(ty), dtype=f32)
@@ -204,5 +212,6 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
         input_std=in_norm.std, output_mean=out_norm.mean, output_std=out_norm.std,
         digest=data_digest(np.concatenate([rec.sides[s].values[:a] for s in rec.sides], axis=1)),
         history=history, train_seconds=time.perf_counter() - started, lefo_inputs=picked,
+        history_names=history_names,
     )
     return trained

@@ -18,6 +18,17 @@ prediction is then invariant to slow drift of absolute positions, which the
 test split reaches beyond the training range, while contact-dependent
 levels (force) stay visible. The LSTM sees each step clipped to +-3.
 
+**History channels (GP+SFV, LeFo+SFV).** ``history`` names the input
+channels whose *window* the network sees (the SFV selection); the others
+enter with their last sample only: the window networks get it among the
+clipped last sample, and every network adds it through the skip below, so
+an output channel SFV leaves out is predicted as its own hold plus what the
+selected channels' histories say about its change. Without this a dropped
+channel had to be predicted from the other channels alone, and was far
+worse than holding it (issue 4: drag task, robot, GP+SFV NRMSE 0.48 against
+ZOH 0.085, its p_x at 1.77). The gateway has the whole last sample anyway:
+SFV prunes which histories the network reads, not what it may hold.
+
 All three add a fixed skip from the last input sample to the mean of the
 output channels that are also inputs, so the head learns the change from the
 last sample (zero output = zero-order hold). The skip is a constant selection
@@ -50,10 +61,23 @@ LOG_VAR_MAX = 6.0
 CLIP = 3.0
 
 
-def _window_features(x: torch.Tensor) -> torch.Tensor:
-    """``[batch, W n_in + n_in]``: the window minus its last sample, and the clipped last sample."""
-    last = x[:, -1:, :]
-    return torch.cat([torch.flatten(x - last, 1), torch.clamp(x[:, -1, :], -CLIP, CLIP)], dim=1)
+def _window_features(x: torch.Tensor, history: torch.Tensor | None) -> torch.Tensor:
+    """``[batch, W |history| + n_in]``: the history channels' window minus its last sample, and
+    the clipped last sample of every input channel."""
+    rel = x - x[:, -1:, :]
+    if history is not None:
+        rel = torch.index_select(rel, 2, history)
+    return torch.cat([torch.flatten(rel, 1), torch.clamp(x[:, -1, :], -CLIP, CLIP)], dim=1)
+
+
+def _history_index(n_in: int, history: Sequence[int] | None) -> torch.Tensor | None:
+    """The positions of the history channels among the inputs; ``None`` when they are all."""
+    if history is None or list(history) == list(range(n_in)):
+        return None
+    idx = sorted(int(i) for i in history)
+    if not idx or idx[0] < 0 or idx[-1] >= n_in or len(set(idx)) != len(idx):
+        raise ValueError(f"history positions {list(history)} must be distinct, in 0..{n_in - 1}")
+    return torch.tensor(idx, dtype=torch.int64)
 
 
 def skip_matrix(input_channels: Sequence[str], output_channels: Sequence[str]) -> torch.Tensor:
@@ -115,11 +139,14 @@ class FcNet(nn.Module):
         width: int = 100,
         dropout: float = 0.1,
         scale: torch.Tensor | None = None,
+        history: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
         n_in = skip.shape[0]
+        self.register_buffer("history", _history_index(n_in, history))
+        n_hist = n_in if self.history is None else len(self.history)
         blocks: list[nn.Module] = []
-        features = window * n_in + n_in
+        features = window * n_hist + n_in
         for _ in range(layers):
             blocks += [nn.Linear(features, width), nn.ReLU(), nn.Dropout(dropout)]
             features = width
@@ -131,7 +158,7 @@ class FcNet(nn.Module):
                 nn.init.zeros_(m.bias)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.head(self.body(_window_features(x)), x[:, -1, :])
+        return self.head(self.body(_window_features(x, self.history)), x[:, -1, :])
 
 
 class _ResidualBlock(nn.Module):
@@ -164,18 +191,28 @@ class ResNetMlp(nn.Module):
         width: int = 64,
         dropout: float = 0.1,
         scale: torch.Tensor | None = None,
+        history: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
         n_in = skip.shape[0]
-        self.stem = nn.Linear(window * n_in + n_in, width)
+        self.register_buffer("history", _history_index(n_in, history))
+        n_hist = n_in if self.history is None else len(self.history)
+        self.stem = nn.Linear(window * n_hist + n_in, width)
         nn.init.kaiming_normal_(self.stem.weight, nonlinearity="relu")
         nn.init.zeros_(self.stem.bias)
         self.blocks = nn.Sequential(*[_ResidualBlock(width, dropout) for _ in range(blocks)])
         self.head = _GaussianHead(width, horizon, skip, scale)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        z = torch.relu(self.stem(_window_features(x)))
+        z = torch.relu(self.stem(_window_features(x, self.history)))
         return self.head(self.blocks(z), x[:, -1, :])
+
+
+def _lstm_input(x: torch.Tensor, history: torch.Tensor | None) -> torch.Tensor:
+    """The history channels of each step, clipped to +-CLIP."""
+    if history is not None:
+        x = torch.index_select(x, 2, history)
+    return torch.clamp(x, -CLIP, CLIP)
 
 
 class LstmNet(nn.Module):
@@ -190,18 +227,22 @@ class LstmNet(nn.Module):
         hidden: int = 128,
         dropout: float = 0.1,
         scale: torch.Tensor | None = None,
+        history: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
         del window  # the recurrence runs over any window length
         self.layers = layers
         self.hidden = hidden
-        self.lstm = nn.LSTM(skip.shape[0], hidden, layers, batch_first=True, dropout=dropout)
+        n_in = skip.shape[0]
+        self.register_buffer("history", _history_index(n_in, history))
+        n_hist = n_in if self.history is None else len(self.history)
+        self.lstm = nn.LSTM(n_hist, hidden, layers, batch_first=True, dropout=dropout)
         # LSTM hidden states are tanh-bounded and small at the start; a full-size
         # head keeps their gradient from vanishing under plain SGD.
         self.head = _GaussianHead(hidden, horizon, skip, scale, init_gain=1.0)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        y, _ = self.lstm(torch.clamp(x, -CLIP, CLIP))
+        y, _ = self.lstm(_lstm_input(x, self.history))
         return self.head(y[:, -1, :], x[:, -1, :])
 
 
@@ -212,11 +253,12 @@ class LstmStep(nn.Module):
         super().__init__()
         self.lstm = net.lstm
         self.head = net.head
+        self.history = net.history
 
     def forward(
         self, x: torch.Tensor, h0: torch.Tensor, c0: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        y, (h1, c1) = self.lstm(torch.clamp(x, -CLIP, CLIP), (h0, c0))
+        y, (h1, c1) = self.lstm(_lstm_input(x, self.history), (h0, c0))
         mean, log_var = self.head(y[:, -1, :], x[:, -1, :])
         return mean, log_var, h1, c1
 
@@ -229,15 +271,24 @@ def build_model(
     output_channels: Sequence[str],
     dropout: float = 0.1,
     scale=None,
+    history: Sequence[str] | None = None,
 ) -> nn.Module:
     """The network for ``architecture`` (one of :data:`ARCHITECTURES`).
 
     ``scale`` ``[horizon, n_out]`` is the residual scale of the head (see
-    :class:`_GaussianHead`); ones when omitted.
+    :class:`_GaussianHead`); ones when omitted. ``history`` names the input
+    channels whose window the network sees (see the module docs); all of
+    them when omitted.
     """
     skip = skip_matrix(input_channels, output_channels)
+    positions = None
+    if history is not None:
+        unknown = [h for h in history if h not in input_channels]
+        if unknown:
+            raise ValueError(f"history channels {unknown} are not among the inputs {list(input_channels)}")
+        positions = [list(input_channels).index(h) for h in history]
     scale = None if scale is None else torch.as_tensor(scale, dtype=torch.float32)
     kinds = {"fc": FcNet, "resnet": ResNetMlp, "lstm": LstmNet}
     if architecture not in kinds:
         raise ValueError(f"unknown architecture {architecture!r}; expected one of {ARCHITECTURES}")
-    return kinds[architecture](window, skip, horizon, dropout=dropout, scale=scale)
+    return kinds[architecture](window, skip, horizon, dropout=dropout, scale=scale, history=positions)

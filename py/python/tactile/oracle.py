@@ -90,14 +90,28 @@ class WindowGp:
     differ in smoothness and noise; ``groups=[range(C)]`` is one shared GP.
     """
 
-    def __init__(self, inputs, n_out: int, horizon: int, groups=None) -> None:
+    def __init__(self, inputs, n_out: int, horizon: int, groups=None, history=None) -> None:
         self.inputs = np.asarray(inputs, dtype=np.int64)
+        # Positions (among ``inputs``) of the channels whose whole window the
+        # GP sees; the others enter with their last sample only (see
+        # tactile.models on history channels). ``None``: all of them.
+        self.history = None
+        if history is not None and sorted(history) != list(range(len(self.inputs))):
+            self.history = np.asarray(sorted(history), dtype=np.int64)
+            self._last_only = np.setdiff1d(np.arange(len(self.inputs)), self.history)
         self.n_out = n_out
         self.horizon = horizon
         self.groups = [np.asarray(g, dtype=np.int64) for g in (groups or [[c] for c in range(n_out)])]
         self.hyper: list[GpHyper] | None = None
         self.scale: np.ndarray | None = None
         self._posterior = None
+
+    def features(self, x: np.ndarray) -> np.ndarray:
+        """Kernel inputs ``[k, d]`` of windows ``x`` ``[k, W, |inputs|]``."""
+        if self.history is None:
+            return x.reshape(len(x), -1)
+        return np.concatenate([x[:, :, self.history].reshape(len(x), -1), x[:, -1, self._last_only]],
+                              axis=1)
 
     def _residual(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return y - _prior_mean(x, self.inputs, self.n_out, self.horizon)
@@ -117,7 +131,7 @@ class WindowGp:
             self.fit_scale(x, y)
         rng = np.random.default_rng(seed)
         idx = np.sort(rng.choice(len(x), size=min(n_opt, len(x)), replace=False))
-        xs = x[idx].reshape(len(idx), -1)
+        xs = self.features(x[idx])
         self.hyper = [
             optimise_gp(xs, self._targets(x[idx], y[idx], g), restarts=1, seed=seed)
             for g in self.groups
@@ -127,7 +141,7 @@ class WindowGp:
         """Posterior given the windows ``x`` ``[k, W, |S|]`` and targets ``y`` ``[k, H, C]``."""
         if self.hyper is None or self.scale is None:
             raise RuntimeError("optimise() (or set hyper and scale) before condition()")
-        flat = x.reshape(len(x), -1)
+        flat = self.features(x)
         self._posterior = [
             fit_gp(flat, self._targets(x, y, g), h) for g, h in zip(self.groups, self.hyper)
         ]
@@ -150,7 +164,7 @@ class WindowGp:
         for i in range(0, len(x), batch):
             xb = x[i : i + batch]
             mean[i : i + batch] = _prior_mean(xb, self.inputs, self.n_out, self.horizon)
-            flat = xb.reshape(len(xb), -1)
+            flat = self.features(xb)
             for g, post in zip(self.groups, self._posterior):
                 mu, v = post.predict(flat)
                 s = self.scale[:, g]

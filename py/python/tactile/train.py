@@ -132,6 +132,8 @@ class TrainedModel:
     train_seconds: float = 0.0
     oracle_seconds: float = 0.0
     lefo_inputs: list | None = None
+    # The inputs whose window the network sees (the rest: their last sample); None = all.
+    history_names: list[str] | None = None
 
 
 def make_optimiser(model, config: TrainConfig):
@@ -194,12 +196,16 @@ def predict_normalised(model, x: np.ndarray, batch: int = 2048) -> tuple[np.ndar
 _ORACLES: dict = {}
 
 
-def _oracle(data: Prepared, config: TrainConfig):
-    """The oracle and its labels; cached, since seeds and architectures share one oracle."""
-    key = (data.digest, tuple(data.inputs), config.window, config.horizon, config.oracle_n_opt,
-           config.oracle_n_cond, config.max_train_windows, len(data.train_x))
+def _oracle(data: Prepared, config: TrainConfig, history=None):
+    """The oracle and its labels; cached, since seeds and architectures share one oracle.
+
+    ``history``: positions among the inputs whose window the oracle sees (all when ``None``).
+    """
+    key = (data.digest, tuple(data.inputs), None if history is None else tuple(history),
+           config.window, config.horizon, config.oracle_n_opt, config.oracle_n_cond,
+           config.max_train_windows, len(data.train_x))
     if key not in _ORACLES:
-        gp = WindowGp(data.inputs, len(data.channels), config.horizon)
+        gp = WindowGp(data.inputs, len(data.channels), config.horizon, history=history)
         gp.fit(data.train_x, data.train_y, n_opt=config.oracle_n_opt, n_cond=config.oracle_n_cond,
                seed=0)
         if len(_ORACLES) >= 8:
@@ -208,8 +214,16 @@ def _oracle(data: Prepared, config: TrainConfig):
     return _ORACLES[key]
 
 
-def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> TrainedModel:
-    """Train ``config.architecture`` on the GP oracle's posterior for one side of ``rec``."""
+def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig,
+                history=None) -> TrainedModel:
+    """Train ``config.architecture`` on the GP oracle's posterior for one side of ``rec``.
+
+    ``inputs`` are the channel indices the network reads; ``history`` (a subset
+    of them, all when ``None``) those whose whole window it sees, the others
+    entering with their last sample only (GP+SFV: all channels as inputs, the
+    SFV selection as history; see :mod:`tactile.models`). The oracle sees the
+    same.
+    """
     from tqdm.auto import tqdm
 
     from tactile.jsd import jsd_monte_carlo
@@ -217,12 +231,20 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> Train
 
     torch = _torch_setup(config.threads, config.seed)
     data = prepare(rec, side, inputs, config.window, config.horizon, config.max_train_windows)
+    positions = None
+    if history is not None:
+        missing = sorted(set(int(h) for h in history) - set(int(i) for i in data.inputs))
+        if missing:
+            raise ValueError(f"history channels {missing} are not among the inputs {list(data.inputs)}")
+        positions = [list(data.inputs).index(int(h)) for h in sorted(history)]
+    history_names = [data.input_names[p] for p in positions] if positions else list(data.input_names)
     started = time.perf_counter()
-    gp, train_labels, val_labels = _oracle(data, config)
+    gp, train_labels, val_labels = _oracle(data, config, positions)
     oracle_seconds = time.perf_counter() - started
 
     model = build_model(config.architecture, config.window, config.horizon, data.input_names,
-                        data.output_names, dropout=config.dropout, scale=gp.scale)
+                        data.output_names, dropout=config.dropout, scale=gp.scale,
+                        history=history_names)
     opt = make_optimiser(model, config)
     f32 = torch.float32
     tx = torch.as_tensor(data.train_x, dtype=f32)
@@ -287,6 +309,7 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig) -> Train
     return TrainedModel(
         model=model, config=config, side=side, channels=data.channels,
         input_names=data.input_names, output_names=data.output_names,
+        history_names=history_names,
         input_mean=norm.mean[data.inputs], input_std=norm.std[data.inputs],
         output_mean=norm.mean, output_std=norm.std, digest=data.digest, history=history,
         train_seconds=time.perf_counter() - started - oracle_seconds, oracle_seconds=oracle_seconds,
