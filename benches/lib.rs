@@ -4,17 +4,23 @@
 //! [`ThreadCpuTime`] is a criterion measurement of the benchmark thread's
 //! CPU time. On a shared, oversubscribed machine wall time mostly measures
 //! the scheduler; CPU time measures the code. Benches report both.
+//!
+//! [`LatencyRecord`] keeps the percentile passes' figures as JSON next to
+//! criterion's own output, so that `tactile report` can put the measured
+//! inference times into its table instead of copying them by hand.
 
+use std::path::PathBuf;
 use std::time::Duration;
 
 use criterion::Throughput;
 use criterion::measurement::{Measurement, ValueFormatter};
 
-/// CPU time consumed by the calling thread.
+/// A criterion measurement: the CPU time consumed by the calling thread.
 #[derive(Debug)]
 pub struct ThreadCpuTime;
 
-fn thread_cpu_time() -> Duration {
+/// CPU time consumed by the calling thread so far (`CLOCK_THREAD_CPUTIME_ID`).
+pub fn thread_cpu_time() -> Duration {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
@@ -83,4 +89,99 @@ impl ValueFormatter for CpuNanos {
     fn scale_for_machines(&self, _: &mut [f64]) -> &'static str {
         "ns"
     }
+}
+
+/// Where [`LatencyRecord::write`] puts `<name>.json`: `$TACTILE_LATENCY_DIR`,
+/// else `tactile-latency/` in the cargo target directory
+/// (`$CARGO_TARGET_DIR`, else the workspace's `target/`).
+pub fn latency_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os("TACTILE_LATENCY_DIR") {
+        return PathBuf::from(dir);
+    }
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target"));
+    target.join("tactile-latency")
+}
+
+/// Percentiles of one measured operation, in nanoseconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Percentiles {
+    /// Calls measured.
+    pub calls: u64,
+    /// Median.
+    pub p50: u64,
+    /// 99th percentile.
+    pub p99: u64,
+    /// 99.9th percentile.
+    pub p999: u64,
+    /// Largest.
+    pub max: u64,
+}
+
+/// Latency figures of one bench run: `(subject, operation) -> percentiles`,
+/// written as one JSON document with the time and the machine it ran on.
+#[derive(Debug, Default)]
+pub struct LatencyRecord {
+    rows: Vec<serde_json::Value>,
+}
+
+impl LatencyRecord {
+    /// Adds the figures of `operation` on `subject` (e.g. `fc`, `prepare`)
+    /// measured with `clock` (`wall` or `thread_cpu`).
+    pub fn add(&mut self, subject: &str, operation: &str, clock: &str, p: Percentiles) {
+        self.rows.push(serde_json::json!({
+            "subject": subject,
+            "operation": operation,
+            "clock": clock,
+            "calls": p.calls,
+            "p50_ns": p.p50,
+            "p99_ns": p.p99,
+            "p999_ns": p.p999,
+            "max_ns": p.max,
+        }));
+    }
+
+    /// Writes `<latency_dir>/<name>.json`; a failure is reported, not fatal
+    /// (the figures were printed already).
+    pub fn write(&self, name: &str) {
+        let dir = latency_dir();
+        let path = dir.join(format!("{name}.json"));
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let doc = serde_json::json!({
+            "format": "tactile.latency.v1",
+            "bench": name,
+            "unix_time": unix,
+            "machine": machine(),
+            "unit": "ns",
+            "rows": self.rows,
+        });
+        let written = std::fs::create_dir_all(&dir).and_then(|()| {
+            std::fs::write(
+                &path,
+                serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n",
+            )
+        });
+        match written {
+            Ok(()) => println!("latency figures written to {}", path.display()),
+            Err(e) => eprintln!("could not write {}: {e}", path.display()),
+        }
+    }
+}
+
+/// The CPU model and core count, from `/proc/cpuinfo` (empty where unreadable).
+fn machine() -> String {
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let model = info
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("model name")
+                .and_then(|r| r.split(':').nth(1))
+        })
+        .map(str::trim)
+        .unwrap_or("unknown CPU");
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{model}, {cores} cores")
 }

@@ -17,14 +17,18 @@
 //! * `correct`: the late true sample replacing the prediction.
 //!
 //! Bundles are read from `models/<side>-<arch>/` (or `TACTILE_MODELS_DIR`);
-//! a missing bundle is skipped with a message.
+//! a missing bundle is skipped with a message. The percentiles are also
+//! written to `target/tactile-latency/predictor.json` (see
+//! `tactile_benches::latency_dir`), which `tactile report` reads for its
+//! inference-time table.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group};
 use hdrhistogram::Histogram;
+use tactile_benches::{LatencyRecord, Percentiles, thread_cpu_time};
 use tactile_predictor::{
     GpConfig, LinearExtrapolation, OnlineGpPredictor, OnnxPredictor, Predictor, RefitMode,
     ZeroOrderHold,
@@ -120,54 +124,95 @@ fn warm(p: &mut dyn Predictor) -> u64 {
     WARMUP
 }
 
-fn percentiles() {
-    println!("predictor latency, batch 1, up to {SAMPLES} calls or {BUDGET:?} each (ns):");
-    for (name, mut p) in predictors() {
-        // Bounded (1 ns to 10 s) so that no sample is ever clamped.
-        let histogram = || Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).expect("bounds");
-        let [mut observe, mut prepare, mut predict, mut correct] = [(); 4].map(|()| histogram());
-        let mut seq = warm(p.as_mut());
-        let (mut m, mut v) = ([0.0; CHANNELS], [0.0; CHANNELS]);
-        let started = Instant::now();
-        let mut calls = 0;
-        while calls < SAMPLES && started.elapsed() < BUDGET {
-            calls += 1;
-            let (r, late) = (row(seq), row(seq + 1));
-            let t0 = Instant::now();
-            p.observe(seq, black_box(&r)).expect("observe");
-            let t1 = Instant::now();
-            p.prepare().expect("prepare");
-            let t2 = Instant::now();
-            p.predict_next(seq + 1, &mut m, &mut v).expect("predict");
-            black_box((&m, &v));
-            let t3 = Instant::now();
-            p.correct(seq + 1, black_box(&late)).expect("correct");
-            let t4 = Instant::now();
-            for (h, d) in [
-                (&mut observe, t1 - t0),
-                (&mut prepare, t2 - t1),
-                (&mut predict, t3 - t2),
-                (&mut correct, t4 - t3),
-            ] {
-                h.saturating_record((d.as_nanos() as u64).max(1));
-            }
-            seq += 2;
-        }
-        for (what, h) in [
-            ("observe", &observe),
-            ("prepare", &prepare),
-            ("predict", &predict),
-            ("correct", &correct),
-        ] {
-            println!(
-                "  {name:>8} {what:<8} p50 {:>8} p99 {:>8} p99.9 {:>8} max {:>9} ({calls} calls)",
-                h.value_at_quantile(0.5),
-                h.value_at_quantile(0.99),
-                h.value_at_quantile(0.999),
-                h.max()
-            );
+/// The clock of a percentile pass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Clock {
+    /// Elapsed time: what the haptic loop sees, preemption included.
+    Wall,
+    /// CPU time of this thread: the code's own cost on a shared machine.
+    /// Reading it is a system call (~0.1-0.3 us here), which the figures
+    /// include: meaningful for the network and GP operations, not for ZOH.
+    ThreadCpu,
+}
+
+impl Clock {
+    fn now(self) -> Duration {
+        match self {
+            Clock::Wall => EPOCH.with(|e| e.elapsed()),
+            Clock::ThreadCpu => thread_cpu_time(),
         }
     }
+    fn name(self) -> &'static str {
+        match self {
+            Clock::Wall => "wall",
+            Clock::ThreadCpu => "thread_cpu",
+        }
+    }
+}
+
+thread_local! {
+    static EPOCH: Instant = Instant::now();
+}
+
+const OPERATIONS: [&str; 4] = ["observe", "prepare", "predict", "correct"];
+
+/// One pass over `p` under `clock`: a histogram per operation, and the calls made.
+fn measure(p: &mut dyn Predictor, clock: Clock) -> ([Histogram<u64>; 4], u64) {
+    // Bounded (1 ns to 10 s) so that no sample is ever clamped.
+    let histogram = || Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).expect("bounds");
+    let mut hists = [(); 4].map(|()| histogram());
+    let mut seq = warm(p);
+    let (mut m, mut v) = ([0.0; CHANNELS], [0.0; CHANNELS]);
+    let started = Instant::now();
+    let mut calls = 0;
+    while calls < SAMPLES && started.elapsed() < BUDGET {
+        calls += 1;
+        let (r, late) = (row(seq), row(seq + 1));
+        let t0 = clock.now();
+        p.observe(seq, black_box(&r)).expect("observe");
+        let t1 = clock.now();
+        p.prepare().expect("prepare");
+        let t2 = clock.now();
+        p.predict_next(seq + 1, &mut m, &mut v).expect("predict");
+        black_box((&m, &v));
+        let t3 = clock.now();
+        p.correct(seq + 1, black_box(&late)).expect("correct");
+        let t4 = clock.now();
+        for (h, d) in hists.iter_mut().zip([t1 - t0, t2 - t1, t3 - t2, t4 - t3]) {
+            h.saturating_record((d.as_nanos() as u64).max(1));
+        }
+        seq += 2;
+    }
+    (hists, calls)
+}
+
+fn percentiles() {
+    println!("predictor latency, batch 1, up to {SAMPLES} calls or {BUDGET:?} each (ns):");
+    let mut record = LatencyRecord::default();
+    for (name, mut p) in predictors() {
+        for clock in [Clock::Wall, Clock::ThreadCpu] {
+            let (hists, calls) = measure(p.as_mut(), clock);
+            for (what, h) in OPERATIONS.iter().zip(&hists) {
+                let figures = Percentiles {
+                    calls,
+                    p50: h.value_at_quantile(0.5),
+                    p99: h.value_at_quantile(0.99),
+                    p999: h.value_at_quantile(0.999),
+                    max: h.max(),
+                };
+                println!(
+                    "  {name:>8} {what:<8} {:<10} p50 {:>8} p99 {:>8} p99.9 {:>8} max {:>9} ({calls} calls)",
+                    clock.name(),
+                    figures.p50,
+                    figures.p99,
+                    figures.p999,
+                    figures.max
+                );
+                record.add(name, what, clock.name(), figures);
+            }
+        }
+    }
+    record.write("predictor");
 }
 
 fn bench_predictors(c: &mut Criterion) {

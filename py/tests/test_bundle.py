@@ -118,3 +118,39 @@ def test_committed_bundles_validate_and_are_small(path):
     assert b.meta["side"] == side and b.meta["architecture"] == arch
     assert b.meta["training"]["command"].startswith("tactile ")
     assert sum(f.stat().st_size for f in path.iterdir()) < 2_000_000
+
+
+@pytest.mark.parametrize("arch", ["fc", "lstm"])
+def test_a_gp_sfv_network_reads_the_selected_windows_and_every_last_sample(recording, arch, tmp_path):
+    """History channels: only the selected channels' windows reach the network; the others'
+    last sample does (the hold of a channel SFV leaves out), in torch and in the exported bundle."""
+    from tactile.train import predict_normalised
+
+    cfg = TrainConfig(architecture=arch, method="gp-sfv", epochs=1, warmup_epochs=0,
+                      max_train_windows=300, oracle_n_opt=60, oracle_n_cond=120, progress=False,
+                      command="pytest")
+    trained = train_gp_nn(recording, "operator", range(9), cfg, history=[2, 5, 8])
+    assert trained.history_names == ["operator.p_z", "operator.v_z", "operator.f_z"]
+    raw = recording.sides["operator"].values
+    golden = np.stack([raw[s : s + 10] for s in (100, 2000, 4000)])
+    export_bundle(trained, tmp_path, golden, paper_schema("operator"))
+    meta = json.loads((tmp_path / "bundle.json").read_text())
+    assert len(meta["input_channels"]) == 9
+    assert meta["training"]["history_channels"] == trained.history_names
+    b = load_bundle(tmp_path, expected_schema=paper_schema("operator"))
+
+    x = (golden - trained.input_mean) / trained.input_std
+    dropped = [0, 1, 3, 4, 6, 7]
+    earlier = x.copy()
+    earlier[:, :-1, dropped] += 5.0  # the dropped channels' past: invisible
+    last = x.copy()
+    last[:, -1, dropped] += 0.5  # their last sample: held
+    base, _ = predict_normalised(trained.model, x)
+    np.testing.assert_allclose(predict_normalised(trained.model, earlier)[0], base, atol=1e-6)
+    moved = predict_normalised(trained.model, last)[0]
+    # The hold moves each dropped output by exactly its last sample's shift (plus what the
+    # window networks make of the clipped level).
+    assert np.abs(moved[:, :, dropped] - base[:, :, dropped]).min() > 0.1
+    # The same holds for the exported graph (raw units in and out).
+    raw_earlier = earlier * trained.input_std + trained.input_mean
+    np.testing.assert_allclose(b.predict(raw_earlier)[0], b.predict(golden)[0], rtol=1e-4, atol=1e-4)

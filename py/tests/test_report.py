@@ -12,8 +12,10 @@ from tactile.report import render  # noqa: E402
 from tactile.sfv import SubsetTable, sfv_result  # noqa: E402
 
 
-def test_render_writes_tables_and_figures_from_rows(tmp_path):
+def test_render_writes_tables_and_figures_from_rows(tmp_path, monkeypatch):
     import numpy as np
+
+    monkeypatch.chdir(tmp_path)  # no bench record under ./target: table 3 says how to make one
 
     rec = simulate("horizontal-movement-fast", 3.0, seed=0)
     rows, info = evaluate_recording(rec, EvalOptions(methods=["zoh", "linear"]))
@@ -31,6 +33,47 @@ def test_render_writes_tables_and_figures_from_rows(tmp_path):
     assert "ZOH" in methods and "Linear" in methods
     assert (out / f"horizon-{rec.name}.png").stat().st_size > 1000
     assert (out / f"sfv-{rec.name}-operator.png").stat().st_size > 1000
-    assert "Rust predictor" in (out / "table3.md").read_text()
+    table3 = (out / "table3.md").read_text()
+    assert "No record of the Rust predictor bench" in table3 and "cargo bench" in table3
     sfv = (out / "sfv.md").read_text()
     assert "p_x v_x" not in sfv or "selected" in sfv
+
+
+def _latency_record(path, rows):
+    path.write_text(json.dumps({"format": "tactile.latency.v1", "bench": "predictor", "unix_time": 0,
+                                "machine": "test CPU, 2 cores", "unit": "ns", "rows": rows}))
+
+
+def _row(subject, operation, p50, p99, clock="wall"):
+    return {"subject": subject, "operation": operation, "clock": clock, "calls": 100, "p50_ns": p50,
+            "p99_ns": p99, "p999_ns": p99, "max_ns": p99}
+
+
+def test_inference_time_table_comes_from_the_rust_bench_record(tmp_path):
+    from tactile.report import _latency_table
+
+    record = tmp_path / "predictor.json"
+    _latency_record(record, [_row("fc", "observe", 100, 200), _row("fc", "prepare", 30_000, 90_000),
+                             _row("fc", "predict", 500, 1_000), _row("gp", "predict", 17_000, 27_000),
+                             _row("gp", "observe", 11_000, 18_000),
+                             _row("fc", "prepare", 29_000, 40_000, "thread_cpu"),
+                             _row("fc", "predict", 400, 600, "thread_cpu")])
+    _latency_table(tmp_path, record)
+    lines = (tmp_path / "table3.csv").read_text().splitlines()
+    assert lines[0].startswith("Predictor,per sample,p50 µs,p99 µs")
+    # FC: the network run ahead of the deadline plus the row copy at it.
+    assert "FC,prepare + predict,30.50,91.00,29.40 / 40.60,0.10 / 0.20,100" in lines
+    assert '"GP (online, n = 100)",predict,17.00,27.00,-,11.00 / 18.00,100' in lines
+    assert "test CPU, 2 cores" in (tmp_path / "table3.md").read_text()
+
+
+def test_a_latency_record_in_another_format_is_an_error_naming_the_file(tmp_path):
+    from tactile.report import read_latency
+
+    bad = tmp_path / "criterion.json"
+    bad.write_text(json.dumps({"mean": {"point_estimate": 1.0}}))
+    with pytest.raises(ValueError, match="criterion.json.*format"):
+        read_latency(bad)
+    _latency_record(bad, [{"subject": "fc", "operation": "predict"}])
+    with pytest.raises(ValueError, match=r"rows\[0\]"):
+        read_latency(bad)

@@ -160,7 +160,10 @@ def cmd_train(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.save({"trained": trained, "recording": rec.name}, out / "trained.pt")
-    print(f"{out / 'trained.pt'}: {args.arch} {method} on {', '.join(trained.input_names)}; "
+    reads = ", ".join(trained.input_names)
+    if trained.history_names and trained.history_names != trained.input_names:
+        reads += f" (windows of {', '.join(trained.history_names)}; last sample of the rest)"
+    print(f"{out / 'trained.pt'}: {args.arch} {method} on {reads}; "
           f"oracle {trained.oracle_seconds:.1f} s, training {trained.train_seconds:.1f} s, "
           f"best val JSD {min(h['val_jsd'] for h in trained.history):.4f}")
     if args.export:
@@ -236,9 +239,12 @@ def cmd_report(args) -> int:
             raise CliError(f"--traces: unknown trace {t!r}; expected 'real' or one of {', '.join(TASKS)}")
     if args.from_dir and not Path(args.from_dir).is_dir():
         raise CliError(f"--from-dir {args.from_dir}: not a directory")
+    if args.latency and not Path(args.latency).is_file():
+        raise CliError(f"--latency {args.latency}: no such file")
     run_report(Path(args.out), quick=args.quick, traces=traces, seeds=args.seeds, epochs=args.epochs,
                from_csv=args.from_dir, seconds=args.seconds, max_windows=args.max_windows,
-               nn_scorer_epochs=args.nn_scorer_epochs)
+               nn_scorer_epochs=args.nn_scorer_epochs,
+               latency=Path(args.latency) if args.latency else None)
     return 0
 
 
@@ -315,6 +321,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-windows", type=int, help="training windows per model (default 12000)")
     s.add_argument("--nn-scorer-epochs", type=int, help="epochs of the batched NN SFV scorer (default 30)")
     s.add_argument("--from-dir", help="re-render from the CSVs of an earlier report directory")
+    s.add_argument("--latency", help="the Rust predictor bench's record for the inference-time table "
+                                     "(default target/tactile-latency/predictor.json when present)")
     s.set_defaults(func=cmd_report)
     return p
 

@@ -14,6 +14,12 @@ scaled residuals (crates/gp's multi-output regression). Its posterior mean
 
 so the predictive spread grows with the horizon as the residual scale does.
 
+History channels (GP+SFV). With ``history`` set, only those inputs enter
+the kernel with their whole window; the other inputs enter with their last
+sample only, and the prior mean holds every input that is an output. The
+GP+SFV oracle is this GP with all channels as inputs and the SFV selection as
+history, so it sees exactly what its network sees (``tactile.models``).
+
 Noise. The likelihood noise ``sigma_n^2`` of each GP is bounded below by 0.1
 (in units of the standardised residual; ``tactile.native._NV_BOUNDS``). The
 log marginal likelihood on a few hundred windows would otherwise drive it to

@@ -12,8 +12,12 @@ and writes into ``--out``:
 - ``table2.md/.csv``: overall accuracy per architecture and trace with the
   gain over LeFo (Table 2); ``methods.md/.csv``: all seven methods with
   ``acc_range``, ``acc_rel``, NRMSE, NLPD and 95 % coverage;
-- ``table3.md``: inference time — measured by the Rust predictor's criterion
-  benches, not here; the table says where the numbers come from;
+- ``table3.md/.csv``: inference time per predicted sample (batch 1, p50 /
+  p99), read from the Rust predictor bench's record
+  (``cargo bench -p tactile-benches --bench predictor`` writes
+  ``target/tactile-latency/predictor.json``; ``--latency FILE`` points
+  elsewhere). Without the record the table says so and how to produce it:
+  Python or onnxruntime timings would not describe the gateway;
 - ``sfv.md/.csv``: Shapley values per channel, selections, scorer agreement;
 - figures (matplotlib, Agg): ``heatmap-<method>.png`` (channel x trace),
   ``sfv-<trace>-<side>.png`` (bars, threshold line), ``horizon-<trace>.png``
@@ -62,7 +66,8 @@ def _recordings(traces, quick: bool, seconds: float | None = None):
 
 def run_report(out: Path, quick: bool = False, traces=None, seeds=None, epochs=None,
                from_csv: str | None = None, seconds: float | None = None,
-               max_windows: int | None = None, nn_scorer_epochs: int | None = None) -> None:
+               max_windows: int | None = None, nn_scorer_epochs: int | None = None,
+               latency: Path | None = None) -> None:
     """Evaluate (or re-read with ``from_csv``) and render every table and figure into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     if from_csv is None:
@@ -92,7 +97,88 @@ def run_report(out: Path, quick: bool = False, traces=None, seeds=None, epochs=N
         src = out
     else:
         src = Path(from_csv)
-    render(src, out)
+    render(src, out, latency)
+
+
+LATENCY_FORMAT = "tactile.latency.v1"
+DEFAULT_LATENCY = Path("target/tactile-latency/predictor.json")
+
+# What one predicted sample costs, per predictor of the Rust bench: the
+# operations the gateway runs for it (see benches/benches/predictor.rs).
+# FC/ResNet: the network run ahead of the deadline plus the row copy at it;
+# the LSTM's step for the provisional sample happens in `predict`; the GP
+# evaluates its posterior in `predict`.
+_PER_SAMPLE = {"zoh": ("predict",), "linear": ("predict",), "gp": ("predict",),
+               "fc": ("prepare", "predict"), "resnet": ("prepare", "predict"),
+               "lstm": ("prepare", "predict")}
+_PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp": "GP (online, n = 100)",
+                    "gp-refit": "GP, refit inline", "fc": "FC", "resnet": "ResNet",
+                    "lstm": "LSTM (streaming)"}
+
+
+def read_latency(path: Path) -> dict:
+    """The Rust predictor bench's record: ``predictors[subject][clock][operation]`` =
+    ``{calls, p50_ns, p99_ns, p999_ns, max_ns}`` (clock ``wall`` or ``thread_cpu``), plus
+    ``machine`` and ``unix_time``; a file in another format is a ``ValueError`` naming it."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: cannot read the latency record ({e})") from e
+    if not isinstance(doc, dict) or doc.get("format") != LATENCY_FORMAT:
+        raise ValueError(f"{path}: `format` is {doc.get('format') if isinstance(doc, dict) else None!r}, "
+                         f"expected {LATENCY_FORMAT!r}")
+    table: dict = {}
+    for i, row in enumerate(doc.get("rows", [])):
+        try:
+            clock = row.get("clock", "wall")
+            table.setdefault(row["subject"], {}).setdefault(clock, {})[row["operation"]] = {
+                k: int(row[k]) for k in ("calls", "p50_ns", "p99_ns", "p999_ns", "max_ns")}
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"{path}: rows[{i}] lacks or mangles {e}") from e
+    return {"machine": doc.get("machine", "?"), "unix_time": doc.get("unix_time"), "predictors": table}
+
+
+def _latency_table(out: Path, latency: Path | None) -> None:
+    path = latency or DEFAULT_LATENCY
+    if latency is None and not path.exists():
+        (out / "table3.md").write_text(
+            "# Inference time per predicted sample\n\n"
+            f"No record of the Rust predictor bench at `{path}`: run\n"
+            "`cargo bench -p tactile-benches --bench predictor` (from the repo root; it writes\n"
+            "that file), or pass `--latency FILE`. Per-sample latency at batch 1 is measured in\n"
+            "the Rust predictor that the gateway runs (the bundles in `models/` through tract);\n"
+            "Python or onnxruntime timings would not describe the gateway.\n")
+        return
+    rec = read_latency(path)
+    when = (time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(rec["unix_time"]))
+            if rec["unix_time"] else "unknown time")
+    header = ["Predictor", "per sample", "p50 µs", "p99 µs", "CPU p50 / p99 µs", "observe p50 / p99 µs",
+              "calls"]
+    body = []
+
+    def summed(ops: dict, per, key: str) -> float:
+        # Percentiles of a sum are not sums of percentiles; adding them is an
+        # upper bound for p99 and close for p50 when one operation dominates.
+        return sum(ops[o][key] for o in per) / 1e3
+
+    for subject, clocks in rec["predictors"].items():
+        ops = clocks.get("wall", {})
+        per = [o for o in _PER_SAMPLE.get(subject, ("predict",)) if o in ops]
+        if not per:
+            continue
+        cpu = clocks.get("thread_cpu", {})
+        cpu_cell = (f"{summed(cpu, per, 'p50_ns'):.2f} / {summed(cpu, per, 'p99_ns'):.2f}"
+                    if all(o in cpu for o in per) else "-")
+        obs = ops.get("observe")
+        body.append([_PREDICTOR_NAMES.get(subject, subject), " + ".join(per),
+                     f"{summed(ops, per, 'p50_ns'):.2f}", f"{summed(ops, per, 'p99_ns'):.2f}", cpu_cell,
+                     "-" if obs is None else f"{obs['p50_ns'] / 1e3:.2f} / {obs['p99_ns'] / 1e3:.2f}",
+                     min(ops[o]["calls"] for o in per)])
+    _write_table(out / "table3", header, body,
+                 f"Inference time per predicted sample, batch 1, measured by the Rust predictor bench "
+                 f"(`{path}`, {rec['machine']}, {when}). p99 of a two-operation row is the sum of the "
+                 "two p99s, an upper bound; CPU: the thread's CPU time (without preemption). The paper's figures for comparison: LeFo 12.4 ms, "
+                 "LeFo+SFV 8.8 ms, GP 7.3 ms, GP+SFV 2.2 ms per sample.")
 
 
 def _load(src: Path):
@@ -134,8 +220,12 @@ def _fmt(v):
     return "-" if v is None else f"{100 * v[0]:.2f} ± {100 * v[1]:.2f}"
 
 
-def render(src: Path, out: Path) -> None:
-    """All tables and figures from the ``rows-*.csv`` / ``run-*.json`` in ``src``."""
+def render(src: Path, out: Path, latency: Path | None = None) -> None:
+    """All tables and figures from the ``rows-*.csv`` / ``run-*.json`` in ``src``.
+
+    ``latency``: the Rust predictor bench's record for the inference-time
+    table (default ``target/tactile-latency/predictor.json`` when present).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -194,12 +284,7 @@ def render(src: Path, out: Path) -> None:
                      "-" if np.isnan(v["cov95"][0]) else f"{100 * v['cov95'][0]:.1f}", v["acc_range"][2]])
     _write_table(out / "methods", header, body, "All methods, averaged over channels and horizons 1..10.")
 
-    (out / "table3.md").write_text(
-        "# Inference time per predicted sample\n\n"
-        "Not measured by this report: per-sample latency (batch 1, p50/p99) belongs to the\n"
-        "Rust predictor's criterion benches (`cargo bench -p tactile-benches`), which run the\n"
-        "bundles in `models/` through tract. Until those numbers exist this table is empty\n"
-        "on purpose; Python/onnxruntime timings would not describe the gateway.\n")
+    _latency_table(out, latency)
 
     # SFV tables and figures.
     header = ["Trace", "Side", "Scorer", *CHANNELS, "selected", "v(N)", "v(∅)", "seconds"]

@@ -14,6 +14,12 @@ that channel's own history. Each of the
 M 2^(M-1) 2 = 4,608 trainings); the Shapley values, their efficiency residual
 and the selection come from crates/sfv via :mod:`tactile.native`.
 
+The scores follow ``paper.md``: the predictor for S sees S only. The
+deployed GP+SFV network then reads the windows of the selected channels and
+the last sample of every channel (``tactile.models``, history channels): the
+selection decides which histories are worth reading, while a channel left out
+is still held rather than predicted from the others alone.
+
 Two scorers:
 
 - :func:`score_subsets_gp` — a GP per subset. One SE-ARD GP (one set of
