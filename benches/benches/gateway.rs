@@ -168,6 +168,29 @@ impl Client {
         }
     }
 
+    /// Sends fresh samples until one comes back: a forwarder that has just
+    /// started may not be connected yet, and a sample sent before that is
+    /// never answered (resending the same sequence would be a duplicate).
+    fn connect(&self) {
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while std::time::Instant::now() < deadline {
+            let seq = self.sequence.fetch_add(1, Ordering::Relaxed);
+            let sample =
+                Sample::real(Side::Operator, seq, monotonic_ns(), &self.values).expect("sample");
+            self.tx.send(&sample).expect("send");
+            let wait_until = std::time::Instant::now() + Duration::from_millis(5);
+            while std::time::Instant::now() < wait_until {
+                if let Some(s) = self.rx.receive().expect("receive")
+                    && s.sequence == seq
+                {
+                    return;
+                }
+                std::hint::spin_loop();
+            }
+        }
+        panic!("the forwarder did not answer within 10 s");
+    }
+
     /// One round trip, ns.
     fn round_trip(&self) -> u64 {
         let seq = self.sequence.fetch_add(1, Ordering::Relaxed);
@@ -199,14 +222,81 @@ fn percentiles(label: &str, h: &Histogram<u64>) -> (f64, f64) {
 }
 
 const ROUND_TRIPS: usize = 20_000;
+/// Spin mode alternates the two paths in this many phases each.
+const SPIN_PHASES: usize = 10;
+const WARM_ROUND_TRIPS: usize = 2_000;
+
+/// Starts the forwarder of one path: `true` the gateway, `false` the relay.
+fn forwarder(prefix: &str, wait: &str, gateway: bool) -> Forwarder {
+    if gateway {
+        Forwarder::gateway(config(prefix, wait))
+    } else {
+        Forwarder::relay(prefix, wait == "spin")
+    }
+}
+
+fn record_round_trips(client: &Client, h: &mut Histogram<u64>, n: usize) {
+    for _ in 0..n {
+        h.record(client.round_trip()).expect("record");
+    }
+}
+
+/// Round trips through the gateway and through the relay, same run.
+///
+/// Event mode runs both forwarders at once and interleaves single round
+/// trips, so that both paths see the same machine noise. Spin mode cannot:
+/// two spinning forwarders plus the spinning client are three busy threads
+/// on this 2-core VM, and the scheduler's time slices (ms) then swamp both
+/// paths (p99 ~8 ms either way when tried). So only one forwarder runs at a
+/// time, and the paths alternate in `SPIN_PHASES` phases each, each phase
+/// warmed before it is measured.
+fn measure_paths(
+    prefix: &str,
+    wait: &str,
+    via_gateway: &Client,
+    via_relay: &Client,
+) -> (Histogram<u64>, Histogram<u64>) {
+    let mut hg = Histogram::<u64>::new(3).expect("hist");
+    let mut hr = Histogram::<u64>::new(3).expect("hist");
+    if wait == "spin" {
+        let per_phase = ROUND_TRIPS / SPIN_PHASES;
+        for _ in 0..SPIN_PHASES {
+            for (gateway, client, h) in [(true, via_gateway, &mut hg), (false, via_relay, &mut hr)]
+            {
+                let running = forwarder(prefix, wait, gateway);
+                client.connect();
+                for _ in 0..WARM_ROUND_TRIPS {
+                    client.round_trip();
+                }
+                record_round_trips(client, h, per_phase);
+                running.finish();
+            }
+        }
+    } else {
+        let (gateway, relay) = (
+            forwarder(prefix, wait, true),
+            forwarder(prefix, wait, false),
+        );
+        // Warm both paths (the gateway's session starts with its first sample).
+        for _ in 0..WARM_ROUND_TRIPS {
+            via_gateway.round_trip();
+            via_relay.round_trip();
+        }
+        for _ in 0..ROUND_TRIPS {
+            record_round_trips(via_gateway, &mut hg, 1);
+            record_round_trips(via_relay, &mut hr, 1);
+        }
+        relay.finish();
+        gateway.finish();
+    }
+    (hg, hr)
+}
 
 fn pass_through(c: &mut Criterion) {
     for wait in ["spin", "event"] {
         let prefix = format!("bench{}-{wait}", std::process::id());
         let (node, _, _) =
             tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
-        let gateway = Forwarder::gateway(config(&prefix, wait));
-        let relay = Forwarder::relay(&prefix, wait == "spin");
         let via_gateway = Client::new(
             &node,
             &format!("{prefix}/operator/in"),
@@ -217,18 +307,7 @@ fn pass_through(c: &mut Criterion) {
             &format!("{prefix}/relay/in"),
             &format!("{prefix}/relay/out"),
         );
-        // Warm both paths (the gateway's session starts with its first sample).
-        for _ in 0..2000 {
-            via_gateway.round_trip();
-            via_relay.round_trip();
-        }
-        let mut hg = Histogram::<u64>::new(3).expect("hist");
-        let mut hr = Histogram::<u64>::new(3).expect("hist");
-        // Interleaved so that both paths see the same machine noise.
-        for _ in 0..ROUND_TRIPS {
-            hg.record(via_gateway.round_trip()).expect("record");
-            hr.record(via_relay.round_trip()).expect("record");
-        }
+        let (hg, hr) = measure_paths(&prefix, wait, &via_gateway, &via_relay);
         let (g50, g99) = percentiles(&format!("[{wait}] gateway round trip"), &hg);
         let (r50, r99) = percentiles(&format!("[{wait}] relay round trip  "), &hr);
         println!(
@@ -237,21 +316,26 @@ fn pass_through(c: &mut Criterion) {
             g99 - r99
         );
 
+        // Criterion's means, one forwarder at a time (see `measure_paths`).
         let mut group = c.benchmark_group(format!("gateway_pass_through_{wait}"));
-        group.bench_function("gateway", |b| {
-            b.iter_custom(|iters| {
-                Duration::from_nanos((0..iters).map(|_| via_gateway.round_trip()).sum())
-            })
-        });
-        group.bench_function("relay", |b| {
-            b.iter_custom(|iters| {
-                Duration::from_nanos((0..iters).map(|_| via_relay.round_trip()).sum())
-            })
-        });
+        for (name, gateway, client) in [
+            ("gateway", true, &via_gateway),
+            ("relay", false, &via_relay),
+        ] {
+            let running = forwarder(&prefix, wait, gateway);
+            client.connect();
+            for _ in 0..WARM_ROUND_TRIPS {
+                client.round_trip();
+            }
+            group.bench_function(name, |b| {
+                b.iter_custom(|iters| {
+                    Duration::from_nanos((0..iters).map(|_| client.round_trip()).sum())
+                })
+            });
+            running.finish();
+        }
         group.finish();
         drop((via_gateway, via_relay));
-        relay.finish();
-        gateway.finish();
     }
 }
 
