@@ -63,3 +63,19 @@ def test_streaming_lstm_after_w_steps_equals_the_window_model():
 def test_unknown_architecture_is_an_error_naming_it():
     with pytest.raises(ValueError, match="'cnn'"):
         build_model("cnn", 10, 10, IN, OUT)
+
+
+def test_training_defaults_are_the_papers_and_the_evaluation_uses_adam():
+    """paper.md: SGD with momentum 0.9, lr 0.01, batch 32; the evaluation opts into Adam."""
+    from tactile.evaluate import EvalOptions
+    from tactile.train import TrainConfig, make_optimiser
+
+    cfg = TrainConfig()
+    assert cfg.batch_size == 32 and cfg.optimizer == "sgd"
+    net = torch.nn.Linear(3, 2)
+    opt = make_optimiser(net, cfg)
+    assert isinstance(opt, torch.optim.SGD)
+    assert opt.defaults["lr"] == 0.01 and opt.defaults["momentum"] == 0.9
+    assert isinstance(make_optimiser(net, TrainConfig(optimizer=EvalOptions().optimizer)), torch.optim.Adam)
+    with pytest.raises(ValueError, match="unknown optimizer 'rmsprop'"):
+        make_optimiser(net, TrainConfig(optimizer="rmsprop"))

@@ -288,9 +288,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--max-windows", type=int, default=12000, help="subsample training windows")
     s.add_argument("--threads", type=int, default=1)
-    s.add_argument("--optimizer", choices=("auto", "sgd", "adam"), default="auto",
-                   help="auto: Adam for every architecture; sgd: the paper's SGD (momentum 0.9), "
-                        "which stalls at the zero-order hold within a CPU budget (train.make_optimiser)")
+    s.add_argument("--optimizer", choices=("sgd", "adam"), default="sgd",
+                   help="sgd (default): the paper's SGD, momentum 0.9; adam: what the evaluation and "
+                        "the shipped bundles use, since SGD stays at the zero-order hold within a CPU "
+                        "budget of epochs (tactile.train.make_optimiser)")
     s.add_argument("--lr", type=float, help="learning rate (default 0.01 SGD, 1e-3 Adam)")
     s.add_argument("--out", required=True, help="output directory (trained.pt, checkpoints/)")
     s.add_argument("--export", help="also write a bundle to this directory")

@@ -82,6 +82,9 @@ class EvalOptions:
     threshold: float = 0.1
     min_keep: int = 6
     threads: int = 1
+    # Adam, not the paper's SGD, which stays at the zero-order hold within
+    # these epoch budgets (tactile.train.make_optimiser has the measurements).
+    optimizer: str = "adam"
 
 
 @dataclass
@@ -200,7 +203,7 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
         for method, arch, seed in tqdm(jobs, desc=f"{rec.name} {side}", disable=not progress):
             cfg = TrainConfig(architecture=arch, method=method, epochs=opts.epochs, seed=seed,
                               max_train_windows=opts.max_train_windows, threads=opts.threads,
-                              progress=False)
+                              optimizer=opts.optimizer, progress=False)
             sel = selections.get(side)
             mean_n, var_n, secs = _train_and_predict(rec, side, method, cfg, sel, s, w)
             side_info["train_seconds"].setdefault(f"{method}/{arch}", []).append(secs)

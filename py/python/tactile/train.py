@@ -6,8 +6,9 @@ normalisation, windows of W = 10 selected channels, the oracle
 validation window with its posterior ``N(mu_P, sigma_P^2)``; the network is
 trained on those labels only (it never sees a ground-truth target) with the
 loss ``mean JSD(P_GP || Q_NN)`` of :func:`tactile.jsd.jsd_monte_carlo`, batch 32,
-by Adam (lr 1e-3; the paper's SGD with ``optimizer="sgd"``, see
-:func:`make_optimiser` for why it is not the default), early-stopped on the validation
+by the paper's SGD (momentum 0.9, lr 0.01) by default or Adam (lr 1e-3,
+``optimizer="adam"``, what the evaluation uses: see :func:`make_optimiser`),
+early-stopped on the validation
 JSD against the oracle, seeded, with a tqdm bar and a checkpoint of the best
 epoch.
 
@@ -52,7 +53,7 @@ class TrainConfig:
     patience: int = 5
     lr: float | None = None
     momentum: float = 0.9
-    optimizer: str = "auto"
+    optimizer: str = "sgd"
     batch_size: int = 32
     mc_samples: int = 16
     warmup_epochs: int = 2
@@ -137,9 +138,10 @@ class TrainedModel:
 
 
 def make_optimiser(model, config: TrainConfig):
-    """Adam (lr 1e-3) under ``optimizer="auto"``; ``"sgd"`` is the paper's SGD (momentum 0.9, lr 0.01).
+    """``"sgd"`` (the default) is the paper's SGD (momentum 0.9, lr 0.01); ``"adam"`` is Adam (lr 1e-3).
 
-    The paper trains with SGD. Within a CPU budget of epochs plain SGD leaves
+    The paper trains with SGD, so that is the default. Within a CPU budget of
+    epochs plain SGD leaves
     every architecture at its initialisation, the zero-order hold (the head
     starts there): on the tapping task (operator, GP+SFV channels, 4000
     windows, issue 4) FC with SGD reaches test NRMSE 0.29 after 6 epochs and
@@ -148,19 +150,19 @@ def make_optimiser(model, config: TrainConfig):
     nothing, while Adam reaches 0.23 after 6 epochs and 0.20 after 20 (the
     oracle it mimics: 0.18). The LSTM had the same problem (3 epochs: p_z RMSE
     0.078 against the oracle with SGD, 0.009 with Adam). The loss, batch size
-    and targets stay the paper's; only the step rule differs. LeFo uses the
-    same rule, so the baseline is not handicapped.
+    and targets stay the paper's; only the step rule differs. The evaluation
+    (``tactile.evaluate.EvalOptions.optimizer``), the report and the committed
+    bundles therefore use Adam; LeFo is trained with the same rule, so the
+    baseline is not handicapped.
     """
     import torch
 
     kind = config.optimizer
-    if kind == "auto":
-        kind = "adam"
     if kind == "sgd":
         return torch.optim.SGD(model.parameters(), lr=config.lr or 0.01, momentum=config.momentum)
     if kind == "adam":
         return torch.optim.Adam(model.parameters(), lr=config.lr or 1e-3)
-    raise ValueError(f"unknown optimizer {config.optimizer!r}; expected auto, sgd or adam")
+    raise ValueError(f"unknown optimizer {config.optimizer!r}; expected sgd or adam")
 
 
 def gaussian_kl(mu_p, log_var_p, mu_q, log_var_q):
