@@ -398,10 +398,21 @@ fn missed_deadline(_c: &mut Criterion) {
         .expect("simulation");
         let t0 = monotonic_ns() + 1_000_000;
         for k in 0..5000u64 {
-            while monotonic_ns() < t0 + k * 1_000_000 {
+            // Sleep through most of the period and spin only its last 200 us:
+            // a client spinning the whole period would be a second busy
+            // thread beside the spinning gateway on this 2-core VM, leaving
+            // no core for anything else, and the preemptions that follow
+            // land in the figures as multi-millisecond delays.
+            let due = t0 + k * 1_000_000;
+            let now = monotonic_ns();
+            if due > now + 200_000 {
+                std::thread::sleep(Duration::from_nanos(due - now - 200_000));
+            }
+            while monotonic_ns() < due {
                 while client.rx.receive().expect("receive").is_some() {}
                 std::hint::spin_loop();
             }
+            while client.rx.receive().expect("receive").is_some() {}
             if k % 5 != 4 {
                 let row = sim.operator_row(k as usize);
                 let s = Sample::real(Side::Operator, k, monotonic_ns(), row).expect("sample");
