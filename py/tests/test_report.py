@@ -54,8 +54,8 @@ def test_inference_time_table_comes_from_the_rust_bench_record(tmp_path):
 
     record = tmp_path / "predictor.json"
     _latency_record(record, [_row("fc", "observe", 100, 200), _row("fc", "prepare", 30_000, 90_000),
-                             _row("fc", "predict", 500, 1_000), _row("gp", "predict", 17_000, 27_000),
-                             _row("gp", "observe", 11_000, 18_000),
+                             _row("fc", "predict", 500, 1_000), _row("gp-n100", "predict", 17_000, 27_000),
+                             _row("gp-n100", "observe", 11_000, 18_000),
                              _row("fc", "prepare", 29_000, 40_000, "thread_cpu"),
                              _row("fc", "predict", 400, 600, "thread_cpu")])
     _latency_table(tmp_path, record)

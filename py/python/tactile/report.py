@@ -108,10 +108,10 @@ DEFAULT_LATENCY = Path("target/tactile-latency/predictor.json")
 # FC/ResNet: the network run ahead of the deadline plus the row copy at it;
 # the LSTM's step for the provisional sample happens in `predict`; the GP
 # evaluates its posterior in `predict`.
-_PER_SAMPLE = {"zoh": ("predict",), "linear": ("predict",), "gp": ("predict",),
+_PER_SAMPLE = {"zoh": ("predict",), "linear": ("predict",), "gp-n100": ("predict",),
                "fc": ("prepare", "predict"), "resnet": ("prepare", "predict"),
                "lstm": ("prepare", "predict")}
-_PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp": "GP (online, n = 100)",
+_PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp-n100": "GP (online, n = 100)",
                     "gp-refit": "GP, refit inline", "fc": "FC", "resnet": "ResNet",
                     "lstm": "LSTM (streaming)"}
 
