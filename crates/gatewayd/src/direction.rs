@@ -543,6 +543,14 @@ impl Direction {
                 if self.predictor.correct(seq, sample.values()).is_err() {
                     self.metrics.predictor_errors += 1;
                 }
+                if self.params.predict_ahead {
+                    // The correction invalidated the forecast computed
+                    // ahead (a window network re-runs on the corrected
+                    // history); recompute it now, in the slack, rather than
+                    // at the next miss: in the gateway bench, misses after a
+                    // late sample were the p99 of deadline -> substitute.
+                    let _ = self.predictor.prepare();
+                }
                 if self.params.forward_late {
                     let mut out = *sample;
                     out.flags = SampleFlags::REAL.bits() | SampleFlags::LATE.bits();
@@ -820,6 +828,86 @@ mod tests {
         assert!((sink.out[4].values[0] - real(4).values[0]).abs() < 1e-12);
         assert_eq!(d.metrics().late_scored, 1);
         assert_eq!(d.score().channels()[0].count, 1);
+    }
+
+    /// Linear extrapolation that logs the calls the direction makes.
+    struct Logged {
+        inner: LinearExtrapolation,
+        log: std::sync::Arc<std::sync::Mutex<Vec<&'static str>>>,
+    }
+
+    impl Logged {
+        fn note(&self, call: &'static str) {
+            self.log.lock().expect("log").push(call);
+        }
+    }
+
+    impl Predictor for Logged {
+        fn id(&self) -> PredictorId {
+            self.inner.id()
+        }
+        fn channels(&self) -> usize {
+            self.inner.channels()
+        }
+        fn observe(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+            self.note("observe");
+            self.inner.observe(seq, values)
+        }
+        fn predict_next(
+            &mut self,
+            seq: u64,
+            mean: &mut [f64],
+            variance: &mut [f64],
+        ) -> Result<(), PredictError> {
+            self.note("predict");
+            self.inner.predict_next(seq, mean, variance)
+        }
+        fn forecast(
+            &mut self,
+            steps: usize,
+            mean: &mut [f64],
+            variance: &mut [f64],
+        ) -> Result<(), PredictError> {
+            self.inner.forecast(steps, mean, variance)
+        }
+        fn correct(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
+            self.note("correct");
+            self.inner.correct(seq, values)
+        }
+        fn prepare(&mut self) -> Result<(), PredictError> {
+            self.note("prepare");
+            self.inner.prepare()
+        }
+        fn reset(&mut self) {
+            self.inner.reset();
+        }
+    }
+
+    #[test]
+    fn with_predict_ahead_the_forecast_is_prepared_again_after_a_late_correction() {
+        let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let predictor = Logged {
+            inner: LinearExtrapolation::new(9, 32).unwrap(),
+            log: log.clone(),
+        };
+        let mut d = Direction::new(params(50), Box::new(predictor));
+        // Sample 4 misses its deadline and arrives before sample 5.
+        let mut arrivals: Vec<(u64, Sample)> = (0..4).map(|k| (k * MS, real(k))).collect();
+        arrivals.extend([(5 * MS - MS / 4, real(4)), (5 * MS, real(5))]);
+        drive(&mut d, arrivals, 5 * MS + MS / 4);
+        let calls = log.lock().expect("log").clone();
+        let corrected = calls
+            .iter()
+            .position(|c| *c == "correct")
+            .expect("corrected");
+        assert_eq!(calls[..corrected].last(), Some(&"predict"), "{calls:?}");
+        assert_eq!(calls.get(corrected + 1), Some(&"prepare"), "{calls:?}");
+        // Every forward is followed by a prepare as well.
+        for (i, c) in calls.iter().enumerate() {
+            if *c == "observe" {
+                assert_eq!(calls.get(i + 1), Some(&"prepare"), "{calls:?}");
+            }
+        }
     }
 
     #[test]
