@@ -79,6 +79,12 @@ struct RawGateway {
     predict_ahead: bool,
     #[serde(default)]
     wait: WaitStrategy,
+    #[serde(default = "default_deadline_lead_us")]
+    deadline_lead_us: f64,
+}
+
+fn default_deadline_lead_us() -> f64 {
+    100.0
 }
 
 fn default_node_name() -> String {
@@ -430,6 +436,10 @@ pub struct Config {
     pub node_name: String,
     /// Wait strategy of the main loop.
     pub wait: WaitStrategy,
+    /// Event mode: how long before a deadline the loop wakes and spins to
+    /// it, so that a miss is acted on at the deadline rather than one event
+    /// wake-up (tens of µs) after it. 0 wakes at the deadline itself.
+    pub deadline_lead_ns: u64,
     /// Service names.
     pub services: Services,
     /// Operator → robot.
@@ -539,6 +549,13 @@ impl Resolver<'_> {
         let period_us = self.positive("gateway.sample-period-us", g.sample_period_us)?;
         let slack_us = self.non_negative("gateway.deadline-slack-us", g.deadline_slack_us)?;
         let timeout_ms = self.positive("gateway.stream-timeout-ms", g.stream_timeout_ms)?;
+        let lead_us = self.non_negative("gateway.deadline-lead-us", g.deadline_lead_us)?;
+        if lead_us > period_us {
+            return Err(self.invalid(
+                "gateway.deadline-lead-us",
+                "must not exceed gateway.sample-period-us",
+            ));
+        }
         if timeout_ms * 1000.0 <= slack_us + period_us {
             return Err(self.invalid(
                 "gateway.stream-timeout-ms",
@@ -704,6 +721,7 @@ impl Resolver<'_> {
             source: self.path.to_owned(),
             node_name: g.node_name.clone(),
             wait: g.wait,
+            deadline_lead_ns: (lead_us * 1e3).round() as u64,
             services,
             operator,
             robot,

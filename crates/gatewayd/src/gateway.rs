@@ -347,6 +347,40 @@ impl State {
         }
     }
 
+    /// The earliest time a direction must act (a deadline, a reorder wait,
+    /// the stream timeout).
+    fn next_deadline_ns(&self) -> Option<u64> {
+        [
+            self.directions[0].next_wakeup_ns(),
+            self.directions[1].next_wakeup_ns(),
+        ]
+        .into_iter()
+        .flatten()
+        .min()
+    }
+
+    /// Event mode, woken `lead` ahead: busy-waits (still taking samples)
+    /// until the next deadline passes, unless an arrival moves it further
+    /// than `lead` away. The event wake-up costs tens of µs on these VMs
+    /// (~35 µs per hop measured); spinning the last `lead` µs instead makes a
+    /// miss cost what it costs in spin mode, for at most `lead` of CPU per
+    /// deadline that comes that close.
+    fn spin_to_deadline(&mut self, ports: &[Port; 2], lead: u64) -> Result<(), GatewayError> {
+        if lead == 0 {
+            return Ok(());
+        }
+        loop {
+            let now = monotonic_ns();
+            match self.next_deadline_ns() {
+                Some(next) if next > now && next <= now + lead => {}
+                _ => return Ok(()),
+            }
+            std::hint::spin_loop();
+            self.drain(ports, 0)?;
+            self.drain(ports, 1)?;
+        }
+    }
+
     fn run_event(
         &mut self,
         ports: &[Port; 2],
@@ -369,15 +403,12 @@ impl State {
         let gt = waitset
             .attach_notification(&timer)
             .map_err(|e| loop_error("attach", &e))?;
+        let lead = self.config.deadline_lead_ns;
         loop {
             let now = monotonic_ns();
-            let wake = [
-                self.directions[0].next_wakeup_ns(),
-                self.directions[1].next_wakeup_ns(),
-            ]
-            .into_iter()
-            .flatten()
-            .fold(house.next_check_ns, u64::min);
+            let wake = self.next_deadline_ns().map_or(house.next_check_ns, |d| {
+                d.saturating_sub(lead).min(house.next_check_ns)
+            });
             timer
                 .arm(wake.max(now + 1))
                 .map_err(|e| loop_error("timerfd_settime", &e))?;
@@ -407,6 +438,7 @@ impl State {
             ports[1].rx.drain_events();
             self.drain(ports, 0)?;
             self.drain(ports, 1)?;
+            self.spin_to_deadline(ports, lead)?;
             let now = monotonic_ns();
             self.poll(ports, now);
             if now >= house.next_check_ns {

@@ -80,7 +80,12 @@ fn main() -> ExitCode {
 
 fn print_plan(config: &Config) {
     println!("config {} is valid", config.source.display());
-    println!("  node {} | wait {:?}", config.node_name, config.wait);
+    println!(
+        "  node {} | wait {:?} (deadline lead {} us)",
+        config.node_name,
+        config.wait,
+        config.deadline_lead_ns / 1000
+    );
     for (name, d) in [
         ("operator -> robot", &config.operator),
         ("robot -> operator", &config.robot),

@@ -402,7 +402,15 @@ fn the_recording_of_a_killed_gateway_is_readable_up_to_about_a_second_before_the
 fn bad_configs_fail_with_the_field_named_and_a_nonzero_exit() {
     let scene = Scene::new("bad-config");
     let good = std::fs::read_to_string(scene.config("event", &[])).expect("config");
-    let cases: [(&str, String, &str); 7] = [
+    let cases: [(&str, String, &str); 8] = [
+        (
+            "deadline lead beyond a period",
+            good.replace(
+                "wait = \"event\"",
+                "wait = \"event\"\ndeadline-lead-us = 5000",
+            ),
+            "gateway.deadline-lead-us",
+        ),
         (
             "unknown key",
             good.replace("wait = \"event\"", "wait = \"event\"\nturbo = true"),
