@@ -119,7 +119,7 @@ pub struct Percentiles {
     pub max: u64,
 }
 
-/// Latency figures of one bench run: `(subject, operation) -> percentiles`,
+/// Latency figures of one bench run: `(subject, operation, clock) -> percentiles`,
 /// written as one JSON document with the time and the machine it ran on.
 #[derive(Debug, Default)]
 pub struct LatencyRecord {
@@ -171,7 +171,7 @@ impl LatencyRecord {
     }
 }
 
-/// The CPU model and core count, from `/proc/cpuinfo` (empty where unreadable).
+/// The CPU model (from `/proc/cpuinfo`, "unknown CPU" where unreadable) and core count.
 fn machine() -> String {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let model = info

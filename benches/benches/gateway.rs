@@ -191,6 +191,15 @@ impl Client {
         panic!("the forwarder did not answer within 10 s");
     }
 
+    /// Connects, then runs `WARM_ROUND_TRIPS` unmeasured round trips (the
+    /// gateway's session starts with its first sample).
+    fn warm(&self) {
+        self.connect();
+        for _ in 0..WARM_ROUND_TRIPS {
+            self.round_trip();
+        }
+    }
+
     /// One round trip, ns.
     fn round_trip(&self) -> u64 {
         let seq = self.sequence.fetch_add(1, Ordering::Relaxed);
@@ -264,10 +273,7 @@ fn measure_paths(
             for (gateway, client, h) in [(true, via_gateway, &mut hg), (false, via_relay, &mut hr)]
             {
                 let running = forwarder(prefix, wait, gateway);
-                client.connect();
-                for _ in 0..WARM_ROUND_TRIPS {
-                    client.round_trip();
-                }
+                client.warm();
                 record_round_trips(client, h, per_phase);
                 running.finish();
             }
@@ -277,11 +283,8 @@ fn measure_paths(
             forwarder(prefix, wait, true),
             forwarder(prefix, wait, false),
         );
-        // Warm both paths (the gateway's session starts with its first sample).
-        for _ in 0..WARM_ROUND_TRIPS {
-            via_gateway.round_trip();
-            via_relay.round_trip();
-        }
+        via_gateway.warm();
+        via_relay.warm();
         for _ in 0..ROUND_TRIPS {
             record_round_trips(via_gateway, &mut hg, 1);
             record_round_trips(via_relay, &mut hr, 1);
@@ -323,10 +326,7 @@ fn pass_through(c: &mut Criterion) {
             ("relay", false, &via_relay),
         ] {
             let running = forwarder(&prefix, wait, gateway);
-            client.connect();
-            for _ in 0..WARM_ROUND_TRIPS {
-                client.round_trip();
-            }
+            client.warm();
             group.bench_function(name, |b| {
                 b.iter_custom(|iters| {
                     Duration::from_nanos((0..iters).map(|_| client.round_trip()).sum())

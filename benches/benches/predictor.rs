@@ -136,9 +136,10 @@ enum Clock {
 }
 
 impl Clock {
-    fn now(self) -> Duration {
+    /// The time on this clock; wall time counts from `origin`.
+    fn now(self, origin: Instant) -> Duration {
         match self {
-            Clock::Wall => EPOCH.with(|e| e.elapsed()),
+            Clock::Wall => origin.elapsed(),
             Clock::ThreadCpu => thread_cpu_time(),
         }
     }
@@ -148,10 +149,6 @@ impl Clock {
             Clock::ThreadCpu => "thread_cpu",
         }
     }
-}
-
-thread_local! {
-    static EPOCH: Instant = Instant::now();
 }
 
 const OPERATIONS: [&str; 4] = ["observe", "prepare", "predict", "correct"];
@@ -168,16 +165,16 @@ fn measure(p: &mut dyn Predictor, clock: Clock) -> ([Histogram<u64>; 4], u64) {
     while calls < SAMPLES && started.elapsed() < BUDGET {
         calls += 1;
         let (r, late) = (row(seq), row(seq + 1));
-        let t0 = clock.now();
+        let t0 = clock.now(started);
         p.observe(seq, black_box(&r)).expect("observe");
-        let t1 = clock.now();
+        let t1 = clock.now(started);
         p.prepare().expect("prepare");
-        let t2 = clock.now();
+        let t2 = clock.now(started);
         p.predict_next(seq + 1, &mut m, &mut v).expect("predict");
         black_box((&m, &v));
-        let t3 = clock.now();
+        let t3 = clock.now(started);
         p.correct(seq + 1, black_box(&late)).expect("correct");
-        let t4 = clock.now();
+        let t4 = clock.now(started);
         for (h, d) in hists.iter_mut().zip([t1 - t0, t2 - t1, t3 - t2, t4 - t3]) {
             h.saturating_record((d.as_nanos() as u64).max(1));
         }

@@ -35,3 +35,19 @@ def test_protocol_scores_baselines_on_every_side_channel_and_horizon():
     for m in ("linear", "gp"):
         assert by[("operator", m, "p_x", 10)]["nrmse"] < by[("operator", "zoh", "p_x", 10)]["nrmse"]
     assert 0.0 < by[("operator", "gp", "p_x", 5)]["cov95"] <= 1.0
+
+
+def test_a_channel_constant_in_training_has_no_range_and_is_left_out_of_acc_range():
+    from tactile.evaluate import channel_metrics, channel_scales
+    from tactile.sfv import _acc_range
+
+    train = np.column_stack([np.linspace(0.0, 1.0, 101), np.zeros(101)])
+    rng99, std = channel_scales(train)
+    assert np.isclose(rng99[0], 0.98) and np.isnan(rng99[1]) and np.isnan(std[1]) and std[0] > 0
+    y = np.zeros((4, 2, 2))
+    y_hat = y + np.array([0.05, 1e-9])  # within 10 % of channel 0's range; off on channel 1
+    m = channel_metrics(y, y_hat, None, rng99, std)
+    assert (m["acc_range"][:, 0] == 1.0).all() and np.isnan(m["acc_range"][:, 1]).all()
+    assert np.isnan(m["nrmse"][:, 1]).all() and (m["rmse"][:, 1] > 0).all()
+    # The SFV scorer's acc_range averages over the channels where it is defined.
+    assert _acc_range(y_hat, y, np.ones(2), rng99) == 1.0

@@ -123,7 +123,7 @@ def export_bundle(trained, out_dir: str | Path, golden_windows: np.ndarray, sche
             "seed": cfg.seed,
         },
     }
-    history = getattr(trained, "history_names", None)
+    history = trained.history_names
     if history is not None and list(history) != list(trained.input_names):
         # Informational (the graph does the selection): the inputs whose window the network reads.
         meta["training"]["history_channels"] = list(history)

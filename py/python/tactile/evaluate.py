@@ -36,7 +36,7 @@ import numpy as np
 
 from tactile.data import Normaliser, Recording, split_chronological
 
-__all__ = ["METHODS", "EvalOptions", "channel_metrics", "evaluate_recording", "read_rows", "write_rows"]
+__all__ = ["METHODS", "EvalOptions", "channel_metrics", "channel_scales", "evaluate_recording", "read_rows", "write_rows"]
 
 METHODS = ("zoh", "linear", "gp", "lefo", "lefo-sfv", "gp-nn", "gp-sfv")
 NN_METHODS = ("lefo", "lefo-sfv", "gp-nn", "gp-sfv")
@@ -50,7 +50,7 @@ def channel_metrics(y: np.ndarray, y_hat: np.ndarray, var: np.ndarray | None, rn
     err = y_hat - y
     out = {
         "acc_rel": (np.abs(err) / (np.abs(y) + 1e-8) < 0.1).mean(0),
-        # NaN where the channel's training range is empty (see _stream).
+        # NaN where the channel's training range is empty (see channel_scales).
         "acc_range": np.where(np.isnan(rng99), np.nan, (np.abs(err) <= 0.1 * rng99).mean(0)),
         "rmse": np.sqrt((err**2).mean(0)),
     }
@@ -99,20 +99,28 @@ class _Stream:
     std: np.ndarray
 
 
+def channel_scales(train: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(P99 - P1, std)`` per channel of the training split ``[n, C]``, the scales of
+    ``acc_range`` and NRMSE.
+
+    A channel constant on the training split (force in a free-air task) has no
+    range and no std: both are NaN there, so its acc_range and NRMSE are
+    undefined (and left out of averages over channels) instead of a zero
+    tolerance that fails every prediction but an exact hold. RMSE still
+    reports it.
+    """
+    p99, p1 = np.percentile(train, 99, axis=0), np.percentile(train, 1, axis=0)
+    std = train.std(0)
+    return np.where(p99 - p1 > 0, p99 - p1, np.nan), np.where(std > 0, std, np.nan)
+
+
 def _stream(values: np.ndarray, window: int, horizon: int, norm: Normaliser | None = None) -> _Stream:
     sp = split_chronological(values)
     normaliser = norm or Normaliser.fit(sp.train)
     raw = np.concatenate([sp.validation, sp.test])
     start = len(sp.validation)
     origins = np.arange(start + window, len(raw) - horizon + 1, horizon)
-    p99, p1 = np.percentile(sp.train, 99, axis=0), np.percentile(sp.train, 1, axis=0)
-    # A channel constant on the training split (force in a free-air task) has
-    # no range and no std: acc_range and NRMSE are undefined there (NaN, left
-    # out of the averages over channels) instead of a zero tolerance that
-    # fails every prediction but an exact hold. RMSE still reports it.
-    rng99 = np.where(p99 - p1 > 0, p99 - p1, np.nan)
-    train_std = sp.train.std(0)
-    std = np.where(train_std > 0, train_std, np.nan)
+    rng99, std = channel_scales(sp.train)
     return _Stream(raw, normaliser.apply(raw), origins, normaliser, rng99, std)
 
 

@@ -104,13 +104,11 @@ LATENCY_FORMAT = "tactile.latency.v1"
 DEFAULT_LATENCY = Path("target/tactile-latency/predictor.json")
 
 # What one predicted sample costs, per predictor of the Rust bench: the
-# operations the gateway runs for it (see benches/benches/predictor.rs).
-# FC/ResNet: the network run ahead of the deadline plus the row copy at it;
-# the LSTM's step for the provisional sample happens in `predict`; the GP
-# evaluates its posterior in `predict`.
-_PER_SAMPLE = {"zoh": ("predict",), "linear": ("predict",), "gp-n100": ("predict",),
-               "fc": ("prepare", "predict"), "resnet": ("prepare", "predict"),
-               "lstm": ("prepare", "predict")}
+# operations the gateway runs for it (see benches/benches/predictor.rs). The
+# networks: the run ahead of the deadline (`prepare`; FC/ResNet) plus what
+# happens at it (`predict`: a row copy, or the LSTM's step for the
+# provisional sample); every other predictor does its work in `predict`.
+_NETWORKS = ("fc", "resnet", "lstm")
 _PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp-n100": "GP (online, n = 100)",
                     "gp-refit": "GP, refit inline", "fc": "FC", "resnet": "ResNet",
                     "lstm": "LSTM (streaming)"}
@@ -130,8 +128,7 @@ def read_latency(path: Path) -> dict:
     table: dict = {}
     for i, row in enumerate(doc.get("rows", [])):
         try:
-            clock = row.get("clock", "wall")
-            table.setdefault(row["subject"], {}).setdefault(clock, {})[row["operation"]] = {
+            table.setdefault(row["subject"], {}).setdefault(row["clock"], {})[row["operation"]] = {
                 k: int(row[k]) for k in ("calls", "p50_ns", "p99_ns", "p999_ns", "max_ns")}
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{path}: rows[{i}] lacks or mangles {e}") from e
@@ -163,7 +160,8 @@ def _latency_table(out: Path, latency: Path | None) -> None:
 
     for subject, clocks in rec["predictors"].items():
         ops = clocks.get("wall", {})
-        per = [o for o in _PER_SAMPLE.get(subject, ("predict",)) if o in ops]
+        wanted = ("prepare", "predict") if subject in _NETWORKS else ("predict",)
+        per = [o for o in wanted if o in ops]
         if not per:
             continue
         cpu = clocks.get("thread_cpu", {})

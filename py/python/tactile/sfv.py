@@ -61,9 +61,11 @@ METRICS = ("skill", "acc_range")
 
 
 def _acc_range(mean_n: np.ndarray, y_n: np.ndarray, std: np.ndarray, rng99: np.ndarray) -> np.ndarray:
-    """acc_range per leading batch entry, averaged over (windows, H, C); normalised inputs."""
+    """acc_range per leading batch entry, averaged over (windows, H), then over the channels
+    where it is defined (``tactile.evaluate.channel_scales``); normalised inputs."""
     err = np.abs(mean_n - y_n) * std
-    return (err <= 0.1 * rng99).mean(axis=(-3, -2, -1))
+    hits = (err <= 0.1 * rng99).mean(axis=(-3, -2))
+    return np.nanmean(np.where(np.isnan(rng99), np.nan, hits), axis=-1)
 
 
 def _skill(mean_n: np.ndarray, y_n: np.ndarray) -> np.ndarray:
@@ -85,9 +87,9 @@ def _setup(rec: Recording, side: str, window: int, horizon: int, max_windows: in
     from tactile.train import prepare
 
     data = prepare(rec, side, range(len(rec.sides[side].channels)), window, horizon, max_windows)
-    train = data.split_raw.train
-    p99, p1 = np.percentile(train, 99, axis=0), np.percentile(train, 1, axis=0)
-    rng99 = np.where(p99 - p1 > 0, p99 - p1, 1e-12)
+    from tactile.evaluate import channel_scales
+
+    rng99, _ = channel_scales(data.split_raw.train)
     return data, rng99
 
 
