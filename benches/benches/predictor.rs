@@ -1,6 +1,8 @@
 //! Latency of each predictor at batch 1 on the paper's 9-channel schema:
 //! zero-order hold, linear extrapolation, the online GP (window n = 100
-//! pairs, W = 10 lags), and the committed FC, ResNet and LSTM bundles.
+//! pairs, W = 10 lags), and the committed FC, ResNet and LSTM bundles,
+//! each on its default engine (the static plan; `fc`, `resnet`, `lstm`)
+//! and on tract's plan (`fc-tract`, ...), in the same run.
 //!
 //! Criterion reports means and medians; for p50/p99 a first pass records
 //! every call's latency into an HDR histogram and prints one line per
@@ -30,8 +32,8 @@ use criterion::{Criterion, criterion_group};
 use hdrhistogram::Histogram;
 use tactile_benches::{LatencyRecord, Percentiles, thread_cpu_time};
 use tactile_predictor::{
-    GpConfig, LinearExtrapolation, OnlineGpPredictor, OnnxPredictor, Predictor, RefitMode,
-    ZeroOrderHold,
+    Bundle, Engine, GpConfig, LinearExtrapolation, OnlineGpPredictor, OnnxPredictor, Predictor,
+    RefitMode, ZeroOrderHold,
 };
 use tactile_signal::{Schema, Side};
 
@@ -105,11 +107,25 @@ fn predictors() -> Vec<(&'static str, Box<dyn Predictor>)> {
             ),
         ),
     ];
-    for (name, arch) in [("fc", "fc"), ("resnet", "resnet"), ("lstm", "lstm")] {
+    // Each network on the static plan (the default) and on tract's plan.
+    for (arch, on_tract) in [
+        ("fc", "fc-tract"),
+        ("resnet", "resnet-tract"),
+        ("lstm", "lstm-tract"),
+    ] {
         let dir = models_dir().join(format!("operator-{arch}"));
-        match OnnxPredictor::load(&dir, &schema) {
-            Ok(p) => out.push((name, Box::new(p))),
-            Err(e) => eprintln!("skipping {name}: {} ({e})", dir.display()),
+        let bundle = match Bundle::load(&dir, &schema) {
+            Ok(bundle) => bundle,
+            Err(e) => {
+                eprintln!("skipping {arch}: {} ({e})", dir.display());
+                continue;
+            }
+        };
+        for (name, engine) in [(arch, bundle.engine()), (on_tract, Engine::Tract)] {
+            match OnnxPredictor::with_engine(&bundle, engine) {
+                Ok(p) => out.push((name, Box::new(p))),
+                Err(e) => eprintln!("skipping {name}: {e}"),
+            }
         }
     }
     out

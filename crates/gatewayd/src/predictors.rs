@@ -16,9 +16,10 @@ pub enum BuildError {
     Predictor {
         /// The side whose chain failed.
         side: String,
-        /// What the predictor crate said, naming the field.
+        /// What the predictor crate said, naming the field (boxed: it is
+        /// the largest error and this one travels up the gateway's results).
         #[source]
-        source: PredictError,
+        source: Box<PredictError>,
     },
 }
 
@@ -58,6 +59,6 @@ pub fn spec(plan: &PredictorPlan) -> PredictorSpec {
 pub fn build(plan: &PredictorPlan, schema: &Schema) -> Result<Box<dyn Predictor>, BuildError> {
     tactile_predictor::build(&spec(plan), schema).map_err(|source| BuildError::Predictor {
         side: schema.side.name().to_owned(),
-        source,
+        source: Box::new(source),
     })
 }

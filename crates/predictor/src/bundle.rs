@@ -7,6 +7,7 @@ use tract_onnx::pb;
 use tract_onnx::prelude::*;
 
 use crate::error::{BundleError, tract_message};
+use crate::static_plan::{StaticPlan, Unsupported};
 
 /// The bundle format version this crate reads (`docs/bundle.md`).
 pub const BUNDLE_FORMAT_VERSION: u64 = 1;
@@ -133,16 +134,52 @@ pub(crate) struct Ports {
     pub(crate) c1: usize,
 }
 
+/// Which executor runs a bundle's network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// The [`StaticPlan`]: the decluttered graph with every buffer and
+    /// index table fixed at load (the default wherever the graph compiles).
+    Static,
+    /// tract's optimised `SimplePlan`.
+    Tract,
+}
+
+impl Display for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Engine {
+    /// Lower-case name (`static`, `tract`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Engine::Static => "static",
+            Engine::Tract => "tract",
+        }
+    }
+}
+
+/// The network of a bundle, ready to run: tract's optimised plan, and the
+/// static plan when the decluttered graph compiles to one.
+#[derive(Debug, Clone)]
+pub(crate) struct Plans {
+    pub(crate) tract: Arc<TypedSimplePlan>,
+    pub(crate) fixed: Result<Arc<StaticPlan>, Unsupported>,
+    /// Shapes of the model's inputs, in model order.
+    pub(crate) input_shapes: Vec<Vec<usize>>,
+}
+
 /// A validated model bundle: metadata checked against the gateway's schema
-/// and against the ONNX model, golden cases reproduced, the network
-/// optimised for batch 1 and ready to run.
+/// and against the ONNX model, golden cases reproduced (on every engine
+/// that can run it), the network optimised for batch 1 and ready to run.
 #[derive(Debug, Clone)]
 pub struct Bundle {
     dir: PathBuf,
     metadata: BundleMetadata,
     input_columns: Vec<usize>,
     output_columns: Vec<usize>,
-    pub(crate) plan: Arc<TypedSimplePlan>,
+    pub(crate) plans: Plans,
     pub(crate) ports: Ports,
     golden_cases: usize,
 }
@@ -213,7 +250,7 @@ impl Bundle {
 
         let model_path = dir.join("model.onnx");
         let model_bytes = read(&model_path)?;
-        let (plan, ports) = load_network(&model_path, &model_bytes, &metadata)?;
+        let (plans, ports) = load_network(&model_path, &model_bytes, &metadata)?;
 
         let golden_path = dir.join("golden.json");
         let golden: Golden = parse_json(&golden_path, &read(&golden_path)?)?;
@@ -222,11 +259,15 @@ impl Bundle {
             metadata,
             input_columns,
             output_columns,
-            plan,
+            plans,
             ports,
             golden_cases: golden.cases.len(),
         };
-        bundle.check_golden(&golden)?;
+        for engine in [Engine::Static, Engine::Tract] {
+            if bundle.runs_on(engine) {
+                bundle.check_golden(&golden, engine)?;
+            }
+        }
         Ok(bundle)
     }
 
@@ -250,12 +291,32 @@ impl Bundle {
         &self.output_columns
     }
 
+    /// The engine a predictor made from this bundle runs on by default:
+    /// [`Engine::Static`] when the graph compiled to a static plan.
+    pub fn engine(&self) -> Engine {
+        if self.plans.fixed.is_ok() {
+            Engine::Static
+        } else {
+            Engine::Tract
+        }
+    }
+
+    /// Whether `engine` can run this bundle's network.
+    pub fn runs_on(&self, engine: Engine) -> bool {
+        engine == Engine::Tract || self.plans.fixed.is_ok()
+    }
+
+    /// Why the network did not compile to a static plan, if it did not.
+    pub fn static_plan_refusal(&self) -> Option<&Unsupported> {
+        self.plans.fixed.as_ref().err()
+    }
+
     /// Number of golden cases that were reproduced.
     pub fn golden_cases(&self) -> usize {
         self.golden_cases
     }
 
-    fn check_golden(&self, golden: &Golden) -> Result<(), BundleError> {
+    fn check_golden(&self, golden: &Golden, engine: Engine) -> Result<(), BundleError> {
         let m = &self.metadata;
         if !(golden.tolerance.is_finite() && golden.tolerance > 0.0) {
             return Err(invalid(
@@ -267,10 +328,11 @@ impl Bundle {
             return Err(invalid("golden.json: cases", "no golden case"));
         }
         let (n_in, n_out) = (m.input_channels.len(), m.output_channels.len());
-        let mut runner = crate::onnx::Network::new(self).map_err(|e| BundleError::Onnx {
-            path: self.dir.join("model.onnx"),
-            message: e,
-        })?;
+        let mut runner =
+            crate::onnx::Network::new(self, engine).map_err(|e| BundleError::Onnx {
+                path: self.dir.join("model.onnx"),
+                message: e,
+            })?;
         let mut mean = vec![0.0; m.horizon * n_out];
         let mut variance = vec![0.0; m.horizon * n_out];
         for (k, case) in golden.cases.iter().enumerate() {
@@ -316,7 +378,7 @@ impl Bundle {
                 )
                 .map_err(|e| BundleError::Onnx {
                     path: self.dir.join("model.onnx"),
-                    message: e,
+                    message: format!("{} engine: {e}", engine.name()),
                 })?;
             for (output, rows, computed) in [
                 ("mean", &case.mean, &mean),
@@ -330,6 +392,7 @@ impl Bundle {
                         let close = (found - expected).abs() <= allowed;
                         if !close {
                             return Err(BundleError::Golden {
+                                engine,
                                 case: k,
                                 output,
                                 step,
@@ -589,12 +652,13 @@ fn concrete(dims: &[Dim]) -> Vec<usize> {
 /// A port's name and the dimensions the metadata implies for it.
 type PortSpec = (&'static str, Vec<Dim>);
 
-/// Parses, validates and optimises the network for batch 1.
+/// Parses and validates the network, declutters it for batch 1 and builds
+/// both plans from the decluttered graph.
 fn load_network(
     path: &Path,
     bytes: &[u8],
     m: &BundleMetadata,
-) -> Result<(Arc<TypedSimplePlan>, Ports), BundleError> {
+) -> Result<(Plans, Ports), BundleError> {
     let onnx_error = |message: String| BundleError::Onnx {
         path: path.to_owned(),
         message,
@@ -693,7 +757,13 @@ fn load_network(
             )
             .map_err(|e| onnx_error(tract_message(&e)))?;
     }
-    let model = model
+    let decluttered = model
+        .into_typed()
+        .and_then(|typed| typed.into_decluttered())
+        .map_err(|e| onnx_error(tract_message(&e)))?;
+    let fixed = StaticPlan::compile(&decluttered).map(Arc::new);
+    let input_shapes: Vec<Vec<usize>> = in_specs.iter().map(|(_, dims)| concrete(dims)).collect();
+    let model = decluttered
         .into_optimized()
         .map_err(|e| onnx_error(tract_message(&e)))?;
     let mut output_pos = Vec::new();
@@ -735,5 +805,13 @@ fn load_network(
         h1: if lstm { output_pos[2] } else { 0 },
         c1: if lstm { output_pos[3] } else { 0 },
     };
-    Ok((plan, ports))
+    let mut ordered: Vec<(usize, Vec<usize>)> =
+        input_pos.iter().copied().zip(input_shapes).collect();
+    ordered.sort_by_key(|(pos, _)| *pos);
+    let plans = Plans {
+        tract: plan,
+        fixed,
+        input_shapes: ordered.into_iter().map(|(_, shape)| shape).collect(),
+    };
+    Ok((plans, ports))
 }

@@ -165,9 +165,11 @@ pub enum BundleError {
     },
     /// A golden case was not reproduced within the bundle's tolerance.
     #[error(
-        "golden.json: cases[{case}].{output}[{step}][{channel}]: expected {expected}, computed {found} (tolerance {tolerance})"
+        "golden.json: cases[{case}].{output}[{step}][{channel}]: expected {expected}, computed {found} on the {engine} engine (tolerance {tolerance})"
     )]
     Golden {
+        /// The engine that computed it.
+        engine: crate::bundle::Engine,
         /// Case index.
         case: usize,
         /// `mean` or `variance`.

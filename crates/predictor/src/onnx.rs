@@ -4,28 +4,92 @@ use std::path::Path;
 use tactile_signal::{PredictorId, Schema};
 use tract_onnx::prelude::*;
 
-use crate::bundle::{Architecture, Bundle, LstmShape, Normalisation, Ports};
+use crate::bundle::{Architecture, Bundle, Engine, LstmShape, Normalisation, Ports};
 use crate::error::{PredictError, tract_message};
 use crate::history::{Corrected, History, check_outputs};
 use crate::predict::{Predictor, forecast_by_steps};
+use crate::static_plan::StaticState;
 
 /// Samples an LSTM predictor keeps to replay after a late correction.
 pub const LSTM_REPLAY: usize = 32;
 
-/// The optimised network of a bundle with its reusable input tensor: the
-/// part of the hot path that talks to tract.
-///
-/// What still allocates per call: tract's plan allocates each intermediate
-/// and output tensor (an `Arc<Tensor>` each) and its per-turn value table;
-/// the input tensor is refilled in place whenever tract has released it,
-/// which it does at the end of every run.
-pub(crate) struct Network {
+/// LSTM state after a step: `h` of every layer, then `c` (`2 x layers x
+/// hidden` values). Shared, so copying the predictor's progress around a
+/// forecast copies pointers.
+pub(crate) type LstmState = Arc<[f32]>;
+
+/// What runs the network.
+enum Runner {
+    /// The static plan: inputs are written into, and outputs read from, its arena.
+    Static(StaticState),
+    /// tract's plan: inputs staged here and wrapped in tensors per run.
+    Tract(Box<TractRunner>),
+}
+
+struct TractRunner {
     state: TypedSimpleState,
+    shapes: Vec<Vec<usize>>,
+    staged: Vec<Vec<f32>>,
+    outputs: TVec<TValue>,
+}
+
+impl Runner {
+    fn input_mut(&mut self, port: usize) -> &mut [f32] {
+        match self {
+            Runner::Static(state) => state.input_mut(port),
+            Runner::Tract(tract) => &mut tract.staged[port],
+        }
+    }
+
+    fn run(&mut self) -> Result<(), String> {
+        match self {
+            Runner::Static(state) => state.run(),
+            Runner::Tract(tract) => {
+                let TractRunner {
+                    state,
+                    shapes,
+                    staged,
+                    outputs,
+                } = &mut **tract;
+                let inputs = shapes
+                    .iter()
+                    .zip(staged.iter())
+                    .map(|(shape, data)| Tensor::from_shape(shape, data).map(TValue::from))
+                    .collect::<TractResult<TVec<TValue>>>()
+                    .map_err(|e| tract_message(&e))?;
+                *outputs = state.run(inputs).map_err(|e| tract_message(&e))?;
+                Ok(())
+            }
+        }
+    }
+
+    fn output(&self, port: usize) -> Result<&[f32], String> {
+        match self {
+            Runner::Static(state) => Ok(state.output(port)),
+            Runner::Tract(tract) => tract
+                .outputs
+                .get(port)
+                .ok_or("missing output")?
+                .as_plain_ram()
+                .ok_or("output is not a plain tensor")?
+                .as_slice::<f32>()
+                .map_err(|e| tract_message(&e)),
+        }
+    }
+}
+
+/// The network of a bundle on one engine, with its reusable buffers: the
+/// part of the hot path that runs the graph.
+///
+/// On the static engine nothing allocates per run: inputs are written into
+/// the plan's arena and outputs read from it. On tract's plan each run
+/// allocates its input tensors and tract allocates every intermediate.
+pub(crate) struct Network {
+    runner: Runner,
+    engine: Engine,
     ports: Ports,
     lstm: Option<LstmShape>,
-    input_shape: Vec<usize>,
-    input: Arc<Tensor>,
-    zero_state: TValue,
+    zero_state: LstmState,
     normalisation: Normalisation,
     horizon: usize,
     n_out: usize,
@@ -34,57 +98,52 @@ pub(crate) struct Network {
 impl std::fmt::Debug for Network {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Network")
-            .field("input_shape", &self.input_shape)
+            .field("engine", &self.engine)
             .field("lstm", &self.lstm)
             .finish_non_exhaustive()
     }
 }
 
 impl Network {
-    pub(crate) fn new(bundle: &Bundle) -> Result<Network, String> {
+    pub(crate) fn new(bundle: &Bundle, engine: Engine) -> Result<Network, String> {
         let m = bundle.metadata();
-        let state = bundle.plan.spawn().map_err(|e| tract_message(&e))?;
-        let steps = if m.architecture.is_windowed() {
-            m.window
-        } else {
-            1
+        let plans = &bundle.plans;
+        let runner = match engine {
+            Engine::Static => match &plans.fixed {
+                Ok(plan) => Runner::Static(plan.spawn()),
+                Err(why) => return Err(format!("no static plan: {why}")),
+            },
+            Engine::Tract => Runner::Tract(Box::new(TractRunner {
+                state: plans.tract.spawn().map_err(|e| tract_message(&e))?,
+                shapes: plans.input_shapes.clone(),
+                staged: plans
+                    .input_shapes
+                    .iter()
+                    .map(|s| vec![0.0; s.iter().product()])
+                    .collect(),
+                outputs: TVec::new(),
+            })),
         };
-        let input_shape = vec![1, steps, m.input_channels.len()];
-        let input = Arc::new(Tensor::zero::<f32>(&input_shape).map_err(|e| tract_message(&e))?);
-        let state_shape = m.lstm.map(|s| [s.layers, 1, s.hidden]).unwrap_or([1, 1, 1]);
-        let zero_state: TValue = Tensor::zero::<f32>(&state_shape)
-            .map_err(|e| tract_message(&e))?
-            .into();
+        let state_len = m.lstm.map_or(0, |s| 2 * s.layers * s.hidden);
         Ok(Network {
-            state,
+            runner,
+            engine,
             ports: bundle.ports,
             lstm: m.lstm,
-            input_shape,
-            input,
-            zero_state,
+            zero_state: vec![0.0; state_len].into(),
             normalisation: m.normalisation.clone(),
             horizon: m.horizon,
             n_out: m.output_channels.len(),
         })
     }
 
-    /// Writes the normalised `rows` (selecting `columns` of each) into the input tensor.
+    /// Writes the normalised `rows` (selecting `columns` of each) into the input.
     fn fill<'a>(
         &mut self,
         rows: impl Iterator<Item = &'a [f64]>,
         columns: &[usize],
     ) -> Result<(), String> {
-        if Arc::get_mut(&mut self.input).is_none() {
-            // tract kept a reference (it never does after a completed run);
-            // give it up rather than write into a shared tensor.
-            self.input =
-                Arc::new(Tensor::zero::<f32>(&self.input_shape).map_err(|e| tract_message(&e))?);
-        }
-        let tensor = Arc::get_mut(&mut self.input).ok_or("input tensor is shared")?;
-        let mut view = tensor
-            .try_as_plain_ram_mut()
-            .map_err(|e| tract_message(&e))?;
-        let slice = view.as_slice_mut::<f32>().map_err(|e| tract_message(&e))?;
+        let slice = self.runner.input_mut(self.ports.input);
         let n_in = columns.len();
         let (mean, std) = (
             &self.normalisation.input_mean,
@@ -92,8 +151,14 @@ impl Network {
         );
         let mut written = 0;
         for (r, row) in rows.enumerate() {
-            for (i, &c) in columns.iter().enumerate() {
-                slice[r * n_in + i] = ((row[c] - mean[i]) / std[i]) as f32;
+            let Some(dst) = slice.get_mut(r * n_in..(r + 1) * n_in) else {
+                return Err(format!(
+                    "more input rows than the network's {}",
+                    slice.len() / n_in.max(1)
+                ));
+            };
+            for ((d, &c), (m, s)) in dst.iter_mut().zip(columns).zip(mean.iter().zip(std)) {
+                *d = ((row[c] - m) / s) as f32;
             }
             written += 1;
         }
@@ -107,20 +172,9 @@ impl Network {
     }
 
     /// De-normalises the outputs (output channel order, `horizon × n_out`).
-    fn read_outputs(
-        &self,
-        outputs: &TVec<TValue>,
-        mean: &mut [f64],
-        variance: &mut [f64],
-    ) -> Result<(), String> {
-        let view = |ix: usize| -> Result<&[f32], String> {
-            let t = outputs.get(ix).ok_or("missing output")?;
-            t.as_plain_ram()
-                .ok_or("output is not a plain tensor")?
-                .as_slice::<f32>()
-                .map_err(|e| tract_message(&e))
-        };
-        let (mu, log_var) = (view(self.ports.mean)?, view(self.ports.log_var)?);
+    fn read_outputs(&self, mean: &mut [f64], variance: &mut [f64]) -> Result<(), String> {
+        let mu = self.runner.output(self.ports.mean)?;
+        let log_var = self.runner.output(self.ports.log_var)?;
         let len = self.horizon * self.n_out;
         if mu.len() != len || log_var.len() != len {
             return Err(format!("outputs have {} values, expected {len}", mu.len()));
@@ -146,34 +200,28 @@ impl Network {
         variance: &mut [f64],
     ) -> Result<(), String> {
         self.fill(rows, columns)?;
-        let outputs = self
-            .state
-            .run(tvec![TValue::from_const(Arc::clone(&self.input))])
-            .map_err(|e| tract_message(&e))?;
-        self.read_outputs(&outputs, mean, variance)
+        self.runner.run()?;
+        self.read_outputs(mean, variance)
     }
 
-    /// Feeds one sample to the LSTM from state `(h, c)`; returns the new state.
+    /// Feeds one sample to the LSTM from state `from`; returns the new state.
     fn step(
         &mut self,
         row: &[f64],
         columns: &[usize],
-        from: (&TValue, &TValue),
+        from: &[f32],
         mean: &mut [f64],
         variance: &mut [f64],
-    ) -> Result<(TValue, TValue), String> {
+    ) -> Result<LstmState, String> {
         self.fill(std::iter::once(row), columns)?;
         let p = self.ports;
-        let mut slots: [Option<TValue>; 3] = [None, None, None];
-        slots[p.input] = Some(TValue::from_const(Arc::clone(&self.input)));
-        slots[p.h0] = Some(from.0.clone());
-        slots[p.c0] = Some(from.1.clone());
-        let inputs: TVec<TValue> = slots.into_iter().flatten().collect();
-        let outputs = self.state.run(inputs).map_err(|e| tract_message(&e))?;
-        self.read_outputs(&outputs, mean, variance)?;
-        let h = outputs.get(p.h1).ok_or("missing output h1")?.clone();
-        let c = outputs.get(p.c1).ok_or("missing output c1")?.clone();
-        Ok((h, c))
+        let (h, c) = from.split_at(from.len() / 2);
+        self.runner.input_mut(p.h0).copy_from_slice(h);
+        self.runner.input_mut(p.c0).copy_from_slice(c);
+        self.runner.run()?;
+        self.read_outputs(mean, variance)?;
+        let (h, c) = (self.runner.output(p.h1)?, self.runner.output(p.c1)?);
+        Ok(h.iter().chain(c).copied().collect())
     }
 
     /// Runs raw input rows (already in input channel order) the way the
@@ -188,9 +236,9 @@ impl Network {
         if self.lstm.is_none() {
             return self.run_window(rows, &columns, mean, variance);
         }
-        let (mut h, mut c) = (self.zero_state.clone(), self.zero_state.clone());
+        let mut state = Arc::clone(&self.zero_state);
         for row in rows {
-            (h, c) = self.step(row, &columns, (&h, &c), mean, variance)?;
+            state = self.step(row, &columns, &state, mean, variance)?;
         }
         Ok(())
     }
@@ -209,8 +257,7 @@ struct Anchor {
 /// ended the history then.
 #[derive(Debug, Clone)]
 struct Checkpoint {
-    h: TValue,
-    c: TValue,
+    state: LstmState,
     tail: u64,
 }
 
@@ -276,11 +323,17 @@ impl OnnxPredictor {
         OnnxPredictor::new(&Bundle::load(dir, schema)?)
     }
 
-    /// A predictor running `bundle`'s network.
+    /// A predictor running `bundle`'s network on its default engine ([`Bundle::engine`]).
     pub fn new(bundle: &Bundle) -> Result<OnnxPredictor, PredictError> {
+        OnnxPredictor::with_engine(bundle, bundle.engine())
+    }
+
+    /// A predictor running `bundle`'s network on `engine`; an error if the
+    /// bundle cannot run there ([`Bundle::runs_on`]).
+    pub fn with_engine(bundle: &Bundle, engine: Engine) -> Result<OnnxPredictor, PredictError> {
         let m = bundle.metadata();
         let network =
-            Network::new(bundle).map_err(|message| PredictError::Inference { message })?;
+            Network::new(bundle, engine).map_err(|message| PredictError::Inference { message })?;
         let channels = bundle.output_columns().len();
         let capacity = match m.architecture {
             Architecture::Lstm => LSTM_REPLAY.max(m.horizon),
@@ -311,6 +364,11 @@ impl OnnxPredictor {
             out_mean: vec![0.0; out_len],
             out_variance: vec![0.0; out_len],
         })
+    }
+
+    /// The engine running the network.
+    pub fn engine(&self) -> Engine {
+        self.network.engine
     }
 
     /// Samples per forecast the network makes.
@@ -347,22 +405,19 @@ impl OnnxPredictor {
     /// LSTM: feeds sample `seq` (about to enter the history, followed by
     /// `tail` provisional samples counting itself) from the newest state;
     /// returns the state, the forecast left in `out_*`.
-    fn feed(&mut self, seq: u64, values: &[f64]) -> Result<(TValue, TValue), PredictError> {
-        let (h, c) = match self.progress.checkpoints.back() {
-            Some(last) => (last.h.clone(), last.c.clone()),
+    fn feed(&mut self, seq: u64, values: &[f64]) -> Result<LstmState, PredictError> {
+        let from = match self.progress.checkpoints.back() {
+            Some(last) => Arc::clone(&last.state),
             None => {
                 self.progress.first_checkpoint_seq = seq;
-                (
-                    self.network.zero_state.clone(),
-                    self.network.zero_state.clone(),
-                )
+                Arc::clone(&self.network.zero_state)
             }
         };
         self.network
             .step(
                 values,
                 &self.input_columns,
-                (&h, &c),
+                &from,
                 &mut self.out_mean,
                 &mut self.out_variance,
             )
@@ -370,13 +425,9 @@ impl OnnxPredictor {
     }
 
     /// LSTM: saves the state after sample `seq` and, when it is an anchor, its forecast.
-    fn checkpoint(&mut self, seq: u64, state: (TValue, TValue), tail: u64) {
+    fn checkpoint(&mut self, seq: u64, state: LstmState, tail: u64) {
         let checkpoints = &mut self.progress.checkpoints;
-        checkpoints.push_back(Checkpoint {
-            h: state.0,
-            c: state.1,
-            tail,
-        });
+        checkpoints.push_back(Checkpoint { state, tail });
         // One more than the history: the state before its oldest sample.
         while checkpoints.len() > self.progress.history.capacity() + 1 {
             checkpoints.pop_front();

@@ -5,7 +5,9 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
-use tactile_predictor::{Architecture, Bundle, BundleError, Golden, OnnxPredictor, Predictor};
+use tactile_predictor::{
+    Architecture, Bundle, BundleError, Engine, Golden, OnnxPredictor, Predictor,
+};
 use tactile_signal::{PredictorId, Schema, Side};
 
 fn models_dir() -> PathBuf {
@@ -74,11 +76,30 @@ fn check_side(side: Side) {
             continue;
         };
         let bundle = Bundle::load(&dir, &schema).unwrap();
+        // Every shipped network runs on the static plan by default.
+        assert_eq!(
+            bundle.engine(),
+            Engine::Static,
+            "{arch}: {:?}",
+            bundle.static_plan_refusal()
+        );
+        for engine in [Engine::Static, Engine::Tract] {
+            check_bundle(&bundle, &dir, &schema, engine, arch);
+        }
+    }
+}
+
+/// The golden cases through the predictor on `engine`: observed, forecast,
+/// predicted step by step, and with a late correction.
+fn check_bundle(bundle: &Bundle, dir: &Path, schema: &Schema, engine: Engine, arch: &str) {
+    let side = schema.side;
+    {
         let m = bundle.metadata();
         assert_eq!(m.side, side);
         assert!(bundle.golden_cases() > 0);
-        let golden = golden(&dir);
-        let mut p = OnnxPredictor::new(&bundle).unwrap();
+        let golden = golden(dir);
+        let mut p = OnnxPredictor::with_engine(bundle, engine).unwrap();
+        assert_eq!(p.engine(), engine);
         assert_eq!(
             p.id(),
             match m.architecture {
@@ -94,13 +115,13 @@ fn check_side(side: Side) {
             // reproduces the training side's outputs over the horizon.
             p.reset();
             for (seq, input) in case.input.iter().enumerate() {
-                p.observe(seq as u64, &full_row(&bundle, n, input, 0.25))
+                p.observe(seq as u64, &full_row(bundle, n, input, 0.25))
                     .unwrap();
             }
             let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
             p.forecast(h, &mut fm, &mut fv).unwrap();
             assert_matches_golden(
-                &bundle,
+                bundle,
                 golden.tolerance,
                 &case.mean,
                 &case.variance,
@@ -136,7 +157,7 @@ fn check_side(side: Side) {
             let rows: Vec<&Vec<f64>> = prefix.into_iter().chain(&case.input).collect();
             let missing = rows.len() - 2;
             for (seq, input) in rows.iter().enumerate() {
-                let row = full_row(&bundle, n, input, 0.25);
+                let row = full_row(bundle, n, input, 0.25);
                 if seq == missing {
                     let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
                     p.predict_next(seq as u64, &mut mm, &mut vv).unwrap();
@@ -144,12 +165,12 @@ fn check_side(side: Side) {
                     p.observe(seq as u64, &row).unwrap();
                 }
             }
-            p.correct(missing as u64, &full_row(&bundle, n, rows[missing], 0.25))
+            p.correct(missing as u64, &full_row(bundle, n, rows[missing], 0.25))
                 .unwrap();
             let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
             p.forecast(h, &mut fm, &mut fv).unwrap();
             assert_matches_golden(
-                &bundle,
+                bundle,
                 golden.tolerance,
                 &case.mean,
                 &case.variance,
@@ -169,6 +190,86 @@ fn operator_bundles_reproduce_their_golden_outputs_through_the_predictor() {
 #[test]
 fn robot_bundles_reproduce_their_golden_outputs_through_the_predictor() {
     check_side(Side::Robot);
+}
+
+/// The static plan and tract's plan, fed the same stream (every seventh
+/// sample missing and arriving two samples late), make the same
+/// predictions: means within 1e-4 output standard deviations, variances
+/// within 1e-3 relative (the engines sum in different orders).
+#[test]
+fn static_and_tract_engines_make_the_same_predictions_on_a_stream() {
+    for side in [Side::Operator, Side::Robot] {
+        let schema = Schema::paper_default(side);
+        for arch in ["fc", "resnet", "lstm"] {
+            let Some(dir) = bundle_dir(side, arch) else {
+                continue;
+            };
+            let bundle = Bundle::load(&dir, &schema).unwrap();
+            let m = bundle.metadata().clone();
+            let mut fast = OnnxPredictor::with_engine(&bundle, Engine::Static).unwrap();
+            let mut reference = OnnxPredictor::with_engine(&bundle, Engine::Tract).unwrap();
+            let n = schema.len();
+            let (mean, std) = (&m.normalisation.input_mean, &m.normalisation.input_std);
+            let row = |seq: u64| {
+                let mut row = vec![0.0; n];
+                for (j, &c) in bundle.input_columns().iter().enumerate() {
+                    let phase = seq as f64 * 0.01 * (1.0 + j as f64 * 0.37);
+                    row[c] = mean[j] + std[j] * phase.sin();
+                }
+                row
+            };
+            let out_std: Vec<f64> = (0..n)
+                .map(|c| {
+                    let j = bundle
+                        .output_columns()
+                        .iter()
+                        .position(|&o| o == c)
+                        .unwrap();
+                    m.normalisation.output_std[j]
+                })
+                .collect();
+            let mut compared = 0;
+            let mut late = Vec::new();
+            for seq in 0..300u64 {
+                if seq % 7 == 6 && seq > 20 {
+                    let (mut a, mut va) = (vec![0.0; n], vec![0.0; n]);
+                    let (mut b, mut vb) = (vec![0.0; n], vec![0.0; n]);
+                    fast.predict_next(seq, &mut a, &mut va).unwrap();
+                    reference.predict_next(seq, &mut b, &mut vb).unwrap();
+                    for c in 0..n {
+                        assert!(
+                            (a[c] - b[c]).abs() <= 1e-4 * out_std[c],
+                            "{side} {arch} seq {seq} mean[{c}]: {} vs {}",
+                            a[c],
+                            b[c]
+                        );
+                        assert!(
+                            (va[c] - vb[c]).abs() <= 1e-3 * vb[c].abs(),
+                            "{side} {arch} seq {seq} variance[{c}]: {} vs {}",
+                            va[c],
+                            vb[c]
+                        );
+                    }
+                    compared += 1;
+                    late.push(seq);
+                } else {
+                    fast.observe(seq, &row(seq)).unwrap();
+                    reference.observe(seq, &row(seq)).unwrap();
+                }
+                if let Some(&missed) = late.first()
+                    && seq == missed + 2
+                {
+                    fast.correct(missed, &row(missed)).unwrap();
+                    reference.correct(missed, &row(missed)).unwrap();
+                    late.remove(0);
+                }
+            }
+            assert!(
+                compared > 30,
+                "{side} {arch}: {compared} predictions compared"
+            );
+        }
+    }
 }
 
 /// A copy of a committed bundle in a fresh temporary directory.

@@ -108,10 +108,14 @@ DEFAULT_LATENCY = Path("target/tactile-latency/predictor.json")
 # networks: the run ahead of the deadline (`prepare`; FC/ResNet) plus what
 # happens at it (`predict`: a row copy, or the LSTM's step for the
 # provisional sample); every other predictor does its work in `predict`.
-_NETWORKS = ("fc", "resnet", "lstm")
+# Each network runs on the static plan (the gateway's default engine) and,
+# for comparison, on tract's plan (`<arch>-tract`).
+_NETWORKS = ("fc", "resnet", "lstm", "fc-tract", "resnet-tract", "lstm-tract")
 _PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp-n100": "GP (online, n = 100)",
                     "gp-refit": "GP, refit inline", "fc": "FC", "resnet": "ResNet",
-                    "lstm": "LSTM (streaming)"}
+                    "lstm": "LSTM (streaming)", "fc-tract": "FC on tract's plan",
+                    "resnet-tract": "ResNet on tract's plan",
+                    "lstm-tract": "LSTM (streaming) on tract's plan"}
 
 
 def read_latency(path: Path) -> dict:
@@ -143,7 +147,7 @@ def _latency_table(out: Path, latency: Path | None) -> None:
             f"No record of the Rust predictor bench at `{path}`: run\n"
             "`cargo bench -p tactile-benches --bench predictor` (from the repo root; it writes\n"
             "that file), or pass `--latency FILE`. Per-sample latency at batch 1 is measured in\n"
-            "the Rust predictor that the gateway runs (the bundles in `models/` through tract);\n"
+            "the Rust predictor that the gateway runs (the bundles in `models/` on its engines);\n"
             "Python or onnxruntime timings would not describe the gateway.\n")
         return
     rec = read_latency(path)
