@@ -10,10 +10,11 @@
 //!
 //! * `prepare`: the prediction computed ahead of its deadline, as the
 //!   gateway does after forwarding a real sample (FC/ResNet: one network
-//!   run at batch 1; others: nothing);
-//! * `predict`: `predict_next` at the deadline after `prepare` (FC/ResNet:
-//!   a row copy; LSTM: a row copy plus one streaming step feeding the
-//!   provisional sample; GP: the posterior at the new features);
+//!   run at batch 1; GP: the posterior at the next features; others:
+//!   nothing);
+//! * `predict`: `predict_next` at the deadline after `prepare` (FC/ResNet,
+//!   GP: a copy; LSTM: a row copy plus one streaming step feeding the
+//!   provisional sample);
 //! * `observe`: a real sample arriving (LSTM: one streaming step; GP: the
 //!   O(n²) window update);
 //! * `correct`: the late true sample replacing the prediction.

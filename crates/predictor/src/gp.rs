@@ -206,6 +206,9 @@ struct GpState {
 /// **Prediction.** Mean and variance of the next sample: the posterior at
 /// the newest `W` samples (provisional ones included), variance = latent
 /// variance + noise variance per channel.
+/// [`Predictor::prepare`] computes it ahead; `predict_next` copies it while
+/// nothing has changed since (an epoch counter, bumped by every change of
+/// the history, the window or the hyperparameters, says so).
 pub struct OnlineGpPredictor {
     config: GpConfig,
     channels: usize,
@@ -217,6 +220,12 @@ pub struct OnlineGpPredictor {
     worker: Option<Worker>,
     refit_in_flight: bool,
     refits: usize,
+    /// Counts every change of the window, the history or the
+    /// hyperparameters; a prepared prediction is valid for one value.
+    epoch: u64,
+    /// The next prediction computed by `prepare` (noise included), and the
+    /// epoch it was computed in.
+    prepared: Option<(u64, Vec<f64>, Vec<f64>)>,
 }
 
 impl std::fmt::Debug for OnlineGpPredictor {
@@ -323,6 +332,8 @@ impl OnlineGpPredictor {
             worker,
             refit_in_flight: false,
             refits: 0,
+            epoch: 0,
+            prepared: None,
         })
     }
 
@@ -439,6 +450,7 @@ impl OnlineGpPredictor {
 
     /// Rebuilds the window from the history with `hyper` and `scale` (O(n³)).
     fn rebuild(&mut self, hyper: Hyperparameters, scale: FeatureScale) -> Result<(), PredictError> {
+        self.epoch += 1;
         let d = self.features.len();
         let mut gp = OnlineGp::new(
             hyper.clone(),
@@ -577,7 +589,40 @@ impl OnlineGpPredictor {
         Ok(())
     }
 
+    /// The posterior at the newest `W` samples, noise added to the variance.
+    fn posterior_of_next(
+        &mut self,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        let have = self.state.pairs.len();
+        if have < self.config.min_pairs || self.state.history.len() < self.config.lags {
+            return Err(PredictError::NotEnoughHistory {
+                predictor: "online GP",
+                needed: self.config.min_pairs.max(self.config.lags),
+                have: have.min(self.state.history.len()),
+            });
+        }
+        let h = &self.state.history;
+        Self::features_into(
+            h,
+            &self.columns,
+            &self.state.scale,
+            self.config.lags,
+            h.len() - 1,
+            &mut self.features,
+        );
+        self.state
+            .gp
+            .predict_one_into(&self.features, &mut self.workspace, mean, variance)?;
+        for (v, noise) in variance.iter_mut().zip(&self.state.noise) {
+            *v += noise;
+        }
+        Ok(())
+    }
+
     fn append(&mut self, seq: u64, values: &[f64], provisional: bool) {
+        self.epoch += 1;
         if self.state.first_seq.is_none() {
             self.state.first_seq = Some(seq);
         }
@@ -619,33 +664,35 @@ impl Predictor for OnlineGpPredictor {
         let n = self.channels;
         check_outputs(mean, variance, n)?;
         self.state.history.check_next(seq)?;
-        let have = self.state.pairs.len();
-        if have < self.config.min_pairs || self.state.history.len() < self.config.lags {
-            return Err(PredictError::NotEnoughHistory {
-                predictor: "online GP",
-                needed: self.config.min_pairs.max(self.config.lags),
-                have: have.min(self.state.history.len()),
-            });
-        }
-        let h = &self.state.history;
-        Self::features_into(
-            h,
-            &self.columns,
-            &self.state.scale,
-            self.config.lags,
-            h.len() - 1,
-            &mut self.features,
-        );
-        self.state.gp.predict_one_into(
-            &self.features,
-            &mut self.workspace,
-            &mut mean[..n],
-            &mut variance[..n],
-        )?;
-        for (v, noise) in variance[..n].iter_mut().zip(&self.state.noise) {
-            *v += noise;
+        match self.prepared.take() {
+            Some((epoch, m, v)) if epoch == self.epoch => {
+                mean[..n].copy_from_slice(&m);
+                variance[..n].copy_from_slice(&v);
+                self.prepared = Some((epoch, m, v));
+            }
+            stale => {
+                self.prepared = stale;
+                self.posterior_of_next(&mut mean[..n], &mut variance[..n])?;
+            }
         }
         self.append(seq, &mean[..n], true);
+        Ok(())
+    }
+
+    /// Computes the next prediction now, so that `predict_next` copies it
+    /// until the window, the history or the hyperparameters change.
+    fn prepare(&mut self) -> Result<(), PredictError> {
+        let n = self.channels;
+        let (mut m, mut v) = match self.prepared.take() {
+            Some((epoch, m, v)) if epoch == self.epoch => {
+                self.prepared = Some((epoch, m, v));
+                return Ok(());
+            }
+            Some((_, m, v)) => (m, v),
+            None => (vec![0.0; n], vec![0.0; n]),
+        };
+        self.posterior_of_next(&mut m, &mut v)?;
+        self.prepared = Some((self.epoch, m, v));
         Ok(())
     }
 
@@ -663,11 +710,13 @@ impl Predictor for OnlineGpPredictor {
             self.predict_next(seq, m, v)
         });
         self.state = saved;
+        self.epoch += 1;
         result
     }
 
     fn correct(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
         self.state.history.check_values(seq, values)?;
+        self.epoch += 1;
         let saved = self.state.history.clone();
         if self.state.history.correct(seq, values)? == Corrected::Forgotten {
             return Ok(());
@@ -700,6 +749,7 @@ impl Predictor for OnlineGpPredictor {
     }
 
     fn reset(&mut self) {
+        self.epoch += 1;
         self.state.history.clear();
         self.state.pairs.clear();
         self.state.first_seq = None;

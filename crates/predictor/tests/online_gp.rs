@@ -74,7 +74,10 @@ fn close(a: &[f64], b: &[f64], what: &str, seq: u64) {
 /// Drives the predictor through real samples, predictions and late
 /// corrections of every lateness class, checking each prediction against
 /// the batch reference.
-fn run(refit: RefitMode, seed: u64) -> usize {
+/// `prepare`: call [`Predictor::prepare`] after every real and every
+/// corrected sample, as the gateway does with `predict-ahead`; a prediction
+/// prepared before the history or the window changed must not be used.
+fn run(refit: RefitMode, seed: u64, prepare: bool) -> usize {
     let config = GpConfig {
         window: 40,
         lags: 3,
@@ -106,6 +109,9 @@ fn run(refit: RefitMode, seed: u64) -> usize {
             if due {
                 p.correct(s, &truth[s as usize]).unwrap();
                 history[s as usize] = truth[s as usize].clone();
+                if prepare {
+                    let _ = p.prepare();
+                }
             }
             !due && lateness < lag + 3
         });
@@ -123,6 +129,9 @@ fn run(refit: RefitMode, seed: u64) -> usize {
         } else {
             p.observe(seq, &real).unwrap();
             history.push(real);
+            if prepare {
+                let _ = p.prepare();
+            }
         }
     }
     assert!(checked > 40, "only {checked} predictions checked");
@@ -134,12 +143,22 @@ fn run(refit: RefitMode, seed: u64) -> usize {
 
 #[test]
 fn online_predictions_equal_a_batch_fit_with_fixed_hyperparameters() {
-    run(RefitMode::Off, 1);
+    run(RefitMode::Off, 1, false);
+}
+
+#[test]
+fn predictions_prepared_ahead_equal_a_batch_fit_with_fixed_hyperparameters() {
+    run(RefitMode::Off, 3, true);
+}
+
+#[test]
+fn predictions_prepared_ahead_equal_a_batch_fit_across_refits() {
+    run(RefitMode::Inline, 4, true);
 }
 
 #[test]
 fn online_predictions_equal_a_batch_fit_across_refits() {
-    run(RefitMode::Inline, 2);
+    run(RefitMode::Inline, 2, false);
 }
 
 #[test]

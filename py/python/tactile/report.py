@@ -104,13 +104,12 @@ LATENCY_FORMAT = "tactile.latency.v1"
 DEFAULT_LATENCY = Path("target/tactile-latency/predictor.json")
 
 # What one predicted sample costs, per predictor of the Rust bench: the
-# operations the gateway runs for it (see benches/benches/predictor.rs). The
-# networks: the run ahead of the deadline (`prepare`; FC/ResNet) plus what
-# happens at it (`predict`: a row copy, or the LSTM's step for the
-# provisional sample); every other predictor does its work in `predict`.
-# Each network runs on the static plan (the gateway's default engine) and,
-# for comparison, on tract's plan (`<arch>-tract`).
-_NETWORKS = ("fc", "resnet", "lstm", "fc-tract", "resnet-tract", "lstm-tract")
+# operations the gateway runs for it (see benches/benches/predictor.rs): the
+# work done ahead of the deadline (`prepare`: the FC/ResNet run, the GP
+# posterior; nothing for the others) plus what happens at it (`predict`: a
+# copy, the LSTM's step for the provisional sample, the hold's or the line's
+# arithmetic). Each network runs on the static plan (the gateway's default
+# engine) and, for comparison, on tract's plan (`<arch>-tract`).
 _PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp-n100": "GP (online, n = 100)",
                     "gp-refit": "GP, refit inline", "fc": "FC", "resnet": "ResNet",
                     "lstm": "LSTM (streaming)", "fc-tract": "FC on tract's plan",
@@ -164,8 +163,7 @@ def _latency_table(out: Path, latency: Path | None) -> None:
 
     for subject, clocks in rec["predictors"].items():
         ops = clocks.get("wall", {})
-        wanted = ("prepare", "predict") if subject in _NETWORKS else ("predict",)
-        per = [o for o in wanted if o in ops]
+        per = [o for o in ("prepare", "predict") if o in ops]
         if not per:
             continue
         cpu = clocks.get("thread_cpu", {})
