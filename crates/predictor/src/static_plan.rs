@@ -21,10 +21,11 @@
 //!   (or contiguous loops when shapes agree or one side is a scalar);
 //! - an einsum with a constant operand whose variable operand is a vector
 //!   after broadcasting (every matrix product of a batch-1 network) becomes
-//!   a matrix-vector product `y = W x` with `W` packed once into column
-//!   blocks of [`BLOCK`] rows, so the kernel keeps `2 x BLOCK` accumulators
-//!   in registers and streams `W` once; small einsums of two variables run
-//!   from a table of index pairs;
+//!   a matrix-vector product `y = W x` with `W` packed once into blocks of
+//!   up to [`ACCUMULATORS`] SIMD vectors of rows, stored column by column,
+//!   so the kernel keeps two sets of accumulators in registers (even and
+//!   odd columns: independent multiply-add chains) and streams `W` once;
+//!   small einsums of two variables run from a table of index pairs;
 //! - tract's fused LSTM cell epilogue is evaluated with tract's own
 //!   vectorised sigmoid and tanh kernels, so its numbers are tract's.
 //!
@@ -899,8 +900,15 @@ impl StaticPlan {
             reason,
         };
         let arch = pulp::Arch::new();
+        let lanes = arch.dispatch(Lanes);
+        if lanes * ACCUMULATORS > MAX_BLOCK {
+            return Err(at(
+                "",
+                format!("SIMD vectors of {lanes} f32 lanes are not supported"),
+            ));
+        }
         let mut compiler = Compiler {
-            lanes: arch.dispatch(Lanes),
+            lanes,
             values: HashMap::new(),
             init: Vec::new(),
             program: Vec::new(),
