@@ -294,13 +294,15 @@ struct Progress {
 /// (The LSTM was trained on windows from the zero state; carried over a long
 /// stream its state is whatever the network makes of the whole stream.)
 ///
-/// **Allocation on the hot path.** The input tensor is allocated once and
-/// refilled in place; predictions are copied out of a preallocated
-/// forecast. tract still allocates, per network run, each intermediate and
-/// output tensor and its per-run value table; between runs of a window
-/// network, `predict_next` copies a row and allocates nothing. `forecast`
-/// and `correct` copy the predictor's state (history, forecast, LSTM
-/// checkpoints) so that they can restore it.
+/// **Allocation on the hot path.** On the static plan (the default engine,
+/// [`Bundle::engine`]) a network run writes its input into, and reads its
+/// outputs from, the plan's preallocated arena and allocates nothing; the
+/// LSTM allocates one shared state vector per step (its checkpoint). On
+/// tract's plan each run allocates its input tensors and tract every
+/// intermediate. Between runs of a window network, `predict_next` copies a
+/// row and allocates nothing. `forecast` and `correct` copy the
+/// predictor's state (history, forecast, LSTM checkpoints, which are
+/// shared pointers) so that they can restore it.
 #[derive(Debug)]
 pub struct OnnxPredictor {
     id: PredictorId,
