@@ -378,7 +378,7 @@ impl Bundle {
                 )
                 .map_err(|e| BundleError::Onnx {
                     path: self.dir.join("model.onnx"),
-                    message: format!("{} engine: {e}", engine.name()),
+                    message: format!("{engine} engine: {e}"),
                 })?;
             for (output, rows, computed) in [
                 ("mean", &case.mean, &mean),
@@ -762,7 +762,11 @@ fn load_network(
         .and_then(|typed| typed.into_decluttered())
         .map_err(|e| onnx_error(tract_message(&e)))?;
     let fixed = StaticPlan::compile(&decluttered).map(Arc::new);
-    let input_shapes: Vec<Vec<usize>> = in_specs.iter().map(|(_, dims)| concrete(dims)).collect();
+    // In model order, where the ports index them.
+    let mut input_shapes = vec![Vec::new(); in_specs.len()];
+    for ((_, dims), &pos) in in_specs.iter().zip(&input_pos) {
+        input_shapes[pos] = concrete(dims);
+    }
     let model = decluttered
         .into_optimized()
         .map_err(|e| onnx_error(tract_message(&e)))?;
@@ -805,13 +809,10 @@ fn load_network(
         h1: if lstm { output_pos[2] } else { 0 },
         c1: if lstm { output_pos[3] } else { 0 },
     };
-    let mut ordered: Vec<(usize, Vec<usize>)> =
-        input_pos.iter().copied().zip(input_shapes).collect();
-    ordered.sort_by_key(|(pos, _)| *pos);
     let plans = Plans {
         tract: plan,
         fixed,
-        input_shapes: ordered.into_iter().map(|(_, shape)| shape).collect(),
+        input_shapes,
     };
     Ok((plans, ports))
 }

@@ -223,9 +223,11 @@ pub struct OnlineGpPredictor {
     /// Counts every change of the window, the history or the
     /// hyperparameters; a prepared prediction is valid for one value.
     epoch: u64,
-    /// The next prediction computed by `prepare` (noise included), and the
-    /// epoch it was computed in.
-    prepared: Option<(u64, Vec<f64>, Vec<f64>)>,
+    /// The epoch `prepared_mean` and `prepared_variance` (the next
+    /// prediction, noise included) were computed in by `prepare`.
+    prepared_epoch: Option<u64>,
+    prepared_mean: Vec<f64>,
+    prepared_variance: Vec<f64>,
 }
 
 impl std::fmt::Debug for OnlineGpPredictor {
@@ -333,7 +335,9 @@ impl OnlineGpPredictor {
             refit_in_flight: false,
             refits: 0,
             epoch: 0,
-            prepared: None,
+            prepared_epoch: None,
+            prepared_mean: vec![0.0; channels],
+            prepared_variance: vec![0.0; channels],
         })
     }
 
@@ -664,16 +668,11 @@ impl Predictor for OnlineGpPredictor {
         let n = self.channels;
         check_outputs(mean, variance, n)?;
         self.state.history.check_next(seq)?;
-        match self.prepared.take() {
-            Some((epoch, m, v)) if epoch == self.epoch => {
-                mean[..n].copy_from_slice(&m);
-                variance[..n].copy_from_slice(&v);
-                self.prepared = Some((epoch, m, v));
-            }
-            stale => {
-                self.prepared = stale;
-                self.posterior_of_next(&mut mean[..n], &mut variance[..n])?;
-            }
+        if self.prepared_epoch == Some(self.epoch) {
+            mean[..n].copy_from_slice(&self.prepared_mean);
+            variance[..n].copy_from_slice(&self.prepared_variance);
+        } else {
+            self.posterior_of_next(&mut mean[..n], &mut variance[..n])?;
         }
         self.append(seq, &mean[..n], true);
         Ok(())
@@ -682,17 +681,16 @@ impl Predictor for OnlineGpPredictor {
     /// Computes the next prediction now, so that `predict_next` copies it
     /// until the window, the history or the hyperparameters change.
     fn prepare(&mut self) -> Result<(), PredictError> {
-        let n = self.channels;
-        let (mut m, mut v) = match self.prepared.take() {
-            Some((epoch, m, v)) if epoch == self.epoch => {
-                self.prepared = Some((epoch, m, v));
-                return Ok(());
-            }
-            Some((_, m, v)) => (m, v),
-            None => (vec![0.0; n], vec![0.0; n]),
-        };
-        self.posterior_of_next(&mut m, &mut v)?;
-        self.prepared = Some((self.epoch, m, v));
+        if self.prepared_epoch == Some(self.epoch) {
+            return Ok(());
+        }
+        // Out of `self` while the posterior borrows it; no allocation.
+        let mut mean = std::mem::take(&mut self.prepared_mean);
+        let mut variance = std::mem::take(&mut self.prepared_variance);
+        let result = self.posterior_of_next(&mut mean, &mut variance);
+        (self.prepared_mean, self.prepared_variance) = (mean, variance);
+        result?;
+        self.prepared_epoch = Some(self.epoch);
         Ok(())
     }
 
@@ -710,6 +708,8 @@ impl Predictor for OnlineGpPredictor {
             self.predict_next(seq, m, v)
         });
         self.state = saved;
+        // The state is the one before, but its epoch was passed: move on
+        // rather than restore it (a prepared prediction is recomputed).
         self.epoch += 1;
         result
     }

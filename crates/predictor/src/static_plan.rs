@@ -765,8 +765,9 @@ impl Compiler {
         let n_out: usize = out_shape.iter().product();
         let n_sum: usize = summed_shape.iter().product();
         // Position in input `k` of (output index, summed index).
+        let input_strides = [strides(&in_shapes[0]), strides(&in_shapes[1])];
         let position_in = |k: usize, o: &[usize], s: &[usize]| -> usize {
-            let st = strides(&in_shapes[k]);
+            let st = &input_strides[k];
             letters[k]
                 .iter()
                 .enumerate()
@@ -962,11 +963,6 @@ impl StaticPlan {
             tanh: kernel(Func::Tanh)?,
             arch,
         })
-    }
-
-    /// Number of instructions the program runs.
-    pub fn instructions(&self) -> usize {
-        self.program.len()
     }
 
     /// A fresh instance with its own arena.

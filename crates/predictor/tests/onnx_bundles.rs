@@ -93,92 +93,90 @@ fn check_side(side: Side) {
 /// predicted step by step, and with a late correction.
 fn check_bundle(bundle: &Bundle, dir: &Path, schema: &Schema, engine: Engine, arch: &str) {
     let side = schema.side;
-    {
-        let m = bundle.metadata();
-        assert_eq!(m.side, side);
-        assert!(bundle.golden_cases() > 0);
-        let golden = golden(dir);
-        let mut p = OnnxPredictor::with_engine(bundle, engine).unwrap();
-        assert_eq!(p.engine(), engine);
-        assert_eq!(
-            p.id(),
-            match m.architecture {
-                Architecture::Fc => PredictorId::Fc,
-                Architecture::Resnet => PredictorId::ResNet,
-                Architecture::Lstm => PredictorId::Lstm,
-            }
-        );
-        let n = schema.len();
-        let h = m.horizon;
-        for case in &golden.cases {
-            // The predictor fed a golden case's rows as real samples
-            // reproduces the training side's outputs over the horizon.
-            p.reset();
-            for (seq, input) in case.input.iter().enumerate() {
-                p.observe(seq as u64, &full_row(bundle, n, input, 0.25))
-                    .unwrap();
-            }
-            let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
-            p.forecast(h, &mut fm, &mut fv).unwrap();
-            assert_matches_golden(
-                bundle,
-                golden.tolerance,
-                &case.mean,
-                &case.variance,
-                &fm,
-                &fv,
-                h,
-            );
-            // Consecutive predictions are the forecast's rows.
-            let next = case.input.len() as u64;
-            for k in 0..h {
-                let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
-                // Preparing ahead (every other step) changes no result.
-                if k % 2 == 0 {
-                    p.prepare().unwrap();
-                }
-                p.predict_next(next + k as u64, &mut mm, &mut vv).unwrap();
-                assert_eq!(&mm[..], &fm[k * n..(k + 1) * n], "{arch} row {k}");
-                assert_eq!(&vv[..], &fv[k * n..(k + 1) * n], "{arch} row {k}");
-            }
+    let m = bundle.metadata();
+    assert_eq!(m.side, side);
+    assert!(bundle.golden_cases() > 0);
+    let golden = golden(dir);
+    let mut p = OnnxPredictor::with_engine(bundle, engine).unwrap();
+    assert_eq!(p.engine(), engine);
+    assert_eq!(
+        p.id(),
+        match m.architecture {
+            Architecture::Fc => PredictorId::Fc,
+            Architecture::Resnet => PredictorId::ResNet,
+            Architecture::Lstm => PredictorId::Lstm,
         }
-        // A sample that went missing and arrived late leaves the predictor
-        // as if it had been on time (the LSTM replays from its saved state).
-        let case = &golden.cases[0];
-        if case.input.len() >= 3 {
-            p.reset();
-            // Window networks need a full window before the missing sample;
-            // the LSTM starts from the zero state as the golden case does.
-            let prefix: Vec<&Vec<f64>> = if m.architecture.is_windowed() {
-                vec![&case.input[1]; m.window]
-            } else {
-                Vec::new()
-            };
-            let rows: Vec<&Vec<f64>> = prefix.into_iter().chain(&case.input).collect();
-            let missing = rows.len() - 2;
-            for (seq, input) in rows.iter().enumerate() {
-                let row = full_row(bundle, n, input, 0.25);
-                if seq == missing {
-                    let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
-                    p.predict_next(seq as u64, &mut mm, &mut vv).unwrap();
-                } else {
-                    p.observe(seq as u64, &row).unwrap();
-                }
-            }
-            p.correct(missing as u64, &full_row(bundle, n, rows[missing], 0.25))
+    );
+    let n = schema.len();
+    let h = m.horizon;
+    for case in &golden.cases {
+        // The predictor fed a golden case's rows as real samples
+        // reproduces the training side's outputs over the horizon.
+        p.reset();
+        for (seq, input) in case.input.iter().enumerate() {
+            p.observe(seq as u64, &full_row(bundle, n, input, 0.25))
                 .unwrap();
-            let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
-            p.forecast(h, &mut fm, &mut fv).unwrap();
-            assert_matches_golden(
-                bundle,
-                golden.tolerance,
-                &case.mean,
-                &case.variance,
-                &fm,
-                &fv,
-                h,
-            );
         }
+        let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
+        p.forecast(h, &mut fm, &mut fv).unwrap();
+        assert_matches_golden(
+            bundle,
+            golden.tolerance,
+            &case.mean,
+            &case.variance,
+            &fm,
+            &fv,
+            h,
+        );
+        // Consecutive predictions are the forecast's rows.
+        let next = case.input.len() as u64;
+        for k in 0..h {
+            let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
+            // Preparing ahead (every other step) changes no result.
+            if k % 2 == 0 {
+                p.prepare().unwrap();
+            }
+            p.predict_next(next + k as u64, &mut mm, &mut vv).unwrap();
+            assert_eq!(&mm[..], &fm[k * n..(k + 1) * n], "{arch} row {k}");
+            assert_eq!(&vv[..], &fv[k * n..(k + 1) * n], "{arch} row {k}");
+        }
+    }
+    // A sample that went missing and arrived late leaves the predictor
+    // as if it had been on time (the LSTM replays from its saved state).
+    let case = &golden.cases[0];
+    if case.input.len() >= 3 {
+        p.reset();
+        // Window networks need a full window before the missing sample;
+        // the LSTM starts from the zero state as the golden case does.
+        let prefix: Vec<&Vec<f64>> = if m.architecture.is_windowed() {
+            vec![&case.input[1]; m.window]
+        } else {
+            Vec::new()
+        };
+        let rows: Vec<&Vec<f64>> = prefix.into_iter().chain(&case.input).collect();
+        let missing = rows.len() - 2;
+        for (seq, input) in rows.iter().enumerate() {
+            let row = full_row(bundle, n, input, 0.25);
+            if seq == missing {
+                let (mut mm, mut vv) = (vec![0.0; n], vec![0.0; n]);
+                p.predict_next(seq as u64, &mut mm, &mut vv).unwrap();
+            } else {
+                p.observe(seq as u64, &row).unwrap();
+            }
+        }
+        p.correct(missing as u64, &full_row(bundle, n, rows[missing], 0.25))
+            .unwrap();
+        let (mut fm, mut fv) = (vec![0.0; h * n], vec![0.0; h * n]);
+        p.forecast(h, &mut fm, &mut fv).unwrap();
+        assert_matches_golden(
+            bundle,
+            golden.tolerance,
+            &case.mean,
+            &case.variance,
+            &fm,
+            &fv,
+            h,
+        );
     }
 }
 
