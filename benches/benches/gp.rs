@@ -1,7 +1,7 @@
 //! Gaussian-process latency: fit, single-point prediction, the online sliding window
 //! against a full refit, and the marginal likelihood with its gradient.
 //!
-//! Targets (issue 2): predict mean + variance at n = 100, d = 60 in <= 10 us; a
+//! Targets: predict mean + variance at n = 100, d = 60 in <= 10 us; a
 //! sliding-window update at n = 100 in <= 100 us and >= 10x faster than a refit.
 //! Outputs p = 9 (one side's channels); inputs d = 10 · 9 = 90 is the paper's window.
 

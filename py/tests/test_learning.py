@@ -11,7 +11,7 @@ from tactile.sfv import score_subsets_gp, sfv_result  # noqa: E402
 
 
 def test_gp_sfv_fc_beats_zero_order_hold_on_nrmse_over_horizons_1_to_10():
-    """Issue 4. Selection by the GP scorer, oracle and network as in the pipeline, CI-sized.
+    """Selection by the GP scorer, oracle and network as in the pipeline, CI-sized.
 
     On this task the scorer keeps positions and velocities (the force channels'
     own history scores low: ZOH of an impact spike is worse than the mean), so

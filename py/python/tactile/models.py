@@ -25,7 +25,7 @@ clipped last sample, and every network adds it through the skip below, so
 an output channel SFV leaves out is predicted as its own hold plus what the
 selected channels' histories say about its change. Without this a dropped
 channel had to be predicted from the other channels alone, and was far
-worse than holding it (issue 4: drag task, robot, GP+SFV NRMSE 0.48 against
+worse than holding it (drag task, robot, GP+SFV NRMSE 0.48 against
 ZOH 0.085, its p_x at 1.77). The gateway has the whole last sample anyway:
 SFV prunes which histories the network reads, not what it may hold.
 

@@ -148,7 +148,7 @@ _SV_BOUNDS = (1e-3, 1e2)
 # force is noisy in contact (heteroscedastic noise; robot f_x NRMSE 2.4 against
 # 0.3 with no floor). With a floor of 0.1 (the GP claims to explain at most
 # 90 % of the residual variance) the oracle beats the hold on the tapping task
-# (see tactile/oracle.py); 1e-2 left its forces worse than the hold (issue 4).
+# (see tactile/oracle.py); 1e-2 left its forces worse than the hold.
 _NV_BOUNDS = (1e-1, 1e1)
 _LS_BOUNDS = (1e-2, 1e3)
 _MAX_ITERATIONS = 50

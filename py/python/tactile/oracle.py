@@ -28,7 +28,7 @@ a contact force is exactly zero out of contact (so is its residual over the
 hold, for most windows) while it is noisy, with one-sample impact spikes, in
 contact — heteroscedastic noise that a single ``sigma_n^2`` fitted to mostly
 exact zeros underestimates. With the old floor 1e-2 the oracle's forces were
-worse than the hold (issue 4: on the simulated tapping task, operator, all
+worse than the hold (on the simulated tapping task, operator, all
 channels, f_x NRMSE 0.47 against ZOH 0.42 and horizon-1 0.27 against 0.14);
 with 0.1 the oracle on all channels has mean NRMSE (over channels and
 horizons 1..10, test split) 0.15 against the hold's 0.23 on the operator side
@@ -37,7 +37,7 @@ horizons 1..10, test split) 0.15 against the hold's 0.23 on the operator side
 horizon 1 0.055 against 0.15).
 The floor is a regularisation of the hyperparameter fit, not of the prior
 mean, and leaves the posterior formulas of paper.md eq. 3-4 as they are.
-Tried for issue 4 and not adopted (both worse on the forces there): a prior
+Tried and not adopted (both worse on the forces there): a prior
 mean of the hold plus a least-squares linear map of the window's increments
 (all channels, old floor: 0.25 against 0.17 with the hold), and a
 conditioning subset half of which are the windows with the largest

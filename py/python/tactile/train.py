@@ -144,7 +144,7 @@ def make_optimiser(model, config: TrainConfig):
     epochs plain SGD leaves
     every architecture at its initialisation, the zero-order hold (the head
     starts there): on the tapping task (operator, GP+SFV channels, 4000
-    windows, issue 4) FC with SGD reaches test NRMSE 0.29 after 6 epochs and
+    windows) FC with SGD reaches test NRMSE 0.29 after 6 epochs and
     0.28 after 12 (ZOH 0.23; its f_z, which it must infer from position,
     stays at 0.83-0.86, i.e. untrained), lr 0.05 or gradient clipping change
     nothing, while Adam reaches 0.23 after 6 epochs and 0.20 after 20 (the
