@@ -3,7 +3,7 @@
 //! over the bundle's network (when present), then the configured fallbacks.
 
 use crate::config::{PredictorChoice, PredictorPlan};
-use tactile_predictor::{PredictError, Predictor, PredictorSpec, VarianceBound};
+use tactile_predictor::{Predictor, PredictorSpec, VarianceBound};
 use tactile_signal::Schema;
 
 /// A predictor plan could not be built (a bundle that fails validation, or
@@ -19,7 +19,7 @@ pub enum BuildError {
         /// What the predictor crate said, naming the field (boxed: it is
         /// the largest error and this one travels up the gateway's results).
         #[source]
-        source: Box<PredictError>,
+        source: Box<tactile_predictor::BuildError>,
     },
 }
 

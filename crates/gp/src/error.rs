@@ -4,7 +4,7 @@ use thiserror::Error;
 ///
 /// Every variant names the offending quantity so that a caller can report it without
 /// re-deriving context.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
 #[non_exhaustive]
 pub enum GpError {
     /// Fitting needs at least one training sample.

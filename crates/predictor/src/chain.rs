@@ -1,7 +1,7 @@
 use serde::{Deserialize, Serialize};
 use tactile_signal::PredictorId;
 
-use crate::error::PredictError;
+use crate::error::{BuildError, PredictError};
 use crate::history::{History, check_outputs, check_sample};
 use crate::predict::Predictor;
 
@@ -19,8 +19,8 @@ pub enum VarianceBound {
 }
 
 impl VarianceBound {
-    fn check(&self, channels: usize) -> Result<(), PredictError> {
-        let invalid = |field: String, message: &str| PredictError::Config {
+    fn check(&self, channels: usize) -> Result<(), BuildError> {
+        let invalid = |field: String, message: &str| BuildError::Config {
             field,
             message: message.into(),
         };
@@ -29,7 +29,7 @@ impl VarianceBound {
                 "variance-bound".into(),
                 "must be a finite number > 0",
             )),
-            VarianceBound::PerChannel(b) if b.len() != channels => Err(PredictError::Config {
+            VarianceBound::PerChannel(b) if b.len() != channels => Err(BuildError::Config {
                 field: "variance-bound".into(),
                 message: format!(
                     "has {} entries, the schema has {channels} channels",
@@ -118,16 +118,16 @@ impl FallbackChain {
     pub fn new(
         members: Vec<Box<dyn Predictor>>,
         bound: VarianceBound,
-    ) -> Result<FallbackChain, PredictError> {
+    ) -> Result<FallbackChain, BuildError> {
         let Some(first) = members.first() else {
-            return Err(PredictError::Config {
+            return Err(BuildError::Config {
                 field: "members".into(),
                 message: "a fallback chain needs at least one member".into(),
             });
         };
         let channels = first.channels();
         if let Some(i) = members.iter().position(|m| m.channels() != channels) {
-            return Err(PredictError::Config {
+            return Err(BuildError::Config {
                 field: format!("members[{i}]"),
                 message: format!(
                     "predicts {} channels, members[0] predicts {channels}",

@@ -1,10 +1,17 @@
 use std::path::PathBuf;
 
+use tactile_gp::GpError;
+
+use crate::bundle::Engine;
+
 /// Why a prediction, an observation or a correction was refused.
 ///
-/// Every variant names the value that is wrong; none of them leaves the
-/// predictor in a half-updated state: a refused call changes nothing.
-#[derive(Debug, thiserror::Error)]
+/// The error of the per-sample path (`observe`, `predict_next`,
+/// `forecast`, `correct`, `prepare`): `Copy` and free of strings, so that
+/// refusing a sample at the deadline allocates nothing. Every variant names
+/// the value that is wrong; none of them leaves the predictor in a
+/// half-updated state: a refused call changes nothing.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum PredictError {
     /// A sample has a different number of values than the predictor's side has channels.
@@ -79,15 +86,80 @@ pub enum PredictError {
         /// Samples it has.
         have: usize,
     },
-    /// The ONNX runtime failed while running a network.
-    #[error("ONNX inference failed: {message}")]
+    /// A network run failed.
+    #[error("ONNX inference on the {engine} engine failed: {fault}")]
     Inference {
-        /// tract's error chain.
+        /// The engine that ran the network.
+        engine: Engine,
+        /// What went wrong.
+        fault: InferenceFault,
+    },
+    /// The Gaussian process failed (a non-positive-definite update, a
+    /// prediction at features of the wrong size).
+    #[error("Gaussian process: {0}")]
+    Gp(#[from] GpError),
+}
+
+/// What went wrong in a network run ([`PredictError::Inference`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum InferenceFault {
+    /// The engine refused to run the graph on the staged inputs (when the
+    /// bundle's golden cases are replayed, [`BundleError::Onnx`] carries
+    /// the engine's own message).
+    #[error("the engine refused to run the graph")]
+    Run,
+    /// An output the bundle names is missing or not a plain float32 tensor.
+    #[error("output {port} is missing or not a plain float32 tensor")]
+    Output {
+        /// Position among the model's outputs.
+        port: usize,
+    },
+    /// The rows given do not fill the network's input exactly.
+    #[error("{found} input rows, the network takes {expected}")]
+    InputRows {
+        /// Rows the input tensor holds.
+        expected: usize,
+        /// Rows given.
+        found: usize,
+    },
+    /// The outputs hold a different number of values than `horizon × n_out`.
+    #[error("the outputs hold {found} values, {expected} expected")]
+    OutputLength {
+        /// `horizon × n_out`.
+        expected: usize,
+        /// Values in the `mean` output.
+        found: usize,
+    },
+    /// No forecast is stored for the anchor of the next prediction (the
+    /// LSTM stores one as each sample is fed).
+    #[error("no forecast stored at anchor sample {seq}")]
+    MissingForecast {
+        /// Sequence number of the anchor.
+        seq: u64,
+    },
+    /// No LSTM state is saved before a corrected sample, so the history
+    /// after it cannot be replayed.
+    #[error("no LSTM state saved before sample {seq}")]
+    MissingState {
+        /// Sequence number of the corrected sample.
+        seq: u64,
+    },
+}
+
+/// Why a predictor could not be built from its specification or
+/// constructor arguments.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BuildError {
+    /// A specification field or constructor argument is invalid.
+    #[error("invalid predictor configuration `{field}`: {message}")]
+    Config {
+        /// The field, as a path such as `members[1].window`.
+        field: String,
+        /// What is wrong.
         message: String,
     },
-    /// The Gaussian process failed (a non-positive-definite update, an optimiser failure).
-    #[error("Gaussian process: {0}")]
-    Gp(#[from] tactile_gp::GpError),
     /// A model bundle could not be loaded.
     #[error(transparent)]
     Bundle(#[from] BundleError),
@@ -99,14 +171,18 @@ pub enum PredictError {
         /// Why the bundle was rejected.
         source: BundleError,
     },
-    /// A predictor specification or constructor argument is invalid.
-    #[error("invalid predictor configuration `{field}`: {message}")]
-    Config {
-        /// The field, as a path such as `members[1].window`.
-        field: String,
-        /// What is wrong.
+    /// The bundle's network cannot run on the engine asked for
+    /// ([`Bundle::runs_on`](crate::Bundle::runs_on)).
+    #[error("the bundle's network cannot run on the {engine} engine: {message}")]
+    Engine {
+        /// The engine asked for.
+        engine: Engine,
+        /// Why: the static plan's refusal, or tract's error chain.
         message: String,
     },
+    /// The Gaussian process refused its initial window.
+    #[error("Gaussian process: {0}")]
+    Gp(#[from] GpError),
 }
 
 /// Why a model bundle (see `docs/bundle.md`) was rejected.
@@ -169,7 +245,7 @@ pub enum BundleError {
     )]
     Golden {
         /// The engine that computed it.
-        engine: crate::bundle::Engine,
+        engine: Engine,
         /// Case index.
         case: usize,
         /// `mean` or `variance`.

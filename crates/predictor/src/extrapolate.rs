@@ -1,6 +1,6 @@
 use tactile_signal::PredictorId;
 
-use crate::error::PredictError;
+use crate::error::{BuildError, PredictError};
 use crate::history::{History, check_outputs};
 use crate::predict::Predictor;
 
@@ -56,15 +56,15 @@ struct Extrapolation {
 }
 
 impl Extrapolation {
-    fn new(order: Order, channels: usize, residual_window: usize) -> Result<Self, PredictError> {
+    fn new(order: Order, channels: usize, residual_window: usize) -> Result<Self, BuildError> {
         if channels == 0 {
-            return Err(PredictError::Config {
+            return Err(BuildError::Config {
                 field: "channels".into(),
                 message: "a predictor needs at least one channel".into(),
             });
         }
         if residual_window == 0 {
-            return Err(PredictError::Config {
+            return Err(BuildError::Config {
                 field: "residual-window".into(),
                 message: "must be at least 1".into(),
             });
@@ -199,7 +199,7 @@ macro_rules! extrapolating_predictor {
             /// A predictor for `channels` channels whose innovation variance
             /// is the mean square of the newest `residual_window` residuals
             /// between real samples.
-            pub fn new(channels: usize, residual_window: usize) -> Result<Self, PredictError> {
+            pub fn new(channels: usize, residual_window: usize) -> Result<Self, BuildError> {
                 Extrapolation::new($order, channels, residual_window).map($name)
             }
         }

@@ -37,6 +37,16 @@
 //! used for a graph the static plan does not cover. A bundle's golden
 //! cases are checked on both when loading.
 //!
+//! # Errors
+//!
+//! Three types, one per phase. [`BundleError`]: a model bundle rejected
+//! while loading, naming the file and field. [`BuildError`]: a
+//! [`PredictorSpec`] or constructor argument refused, naming the field
+//! (`members[0].bundle`, `variance-bound[3]`). [`PredictError`]: a sample
+//! refused by `observe`, `predict_next`, `forecast`, `correct` or
+//! `prepare` — small and `Copy`, with no strings, so that the per-sample
+//! path allocates nothing even when it fails.
+//!
 //! # Example
 //!
 //! ```
@@ -66,6 +76,7 @@
 //! # }
 //! ```
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 mod bundle;
 mod chain;
@@ -79,11 +90,11 @@ mod spec;
 mod static_plan;
 
 pub use bundle::{
-    Architecture, BUNDLE_FORMAT_VERSION, Bundle, BundleMetadata, Engine, Golden, GoldenCase,
-    LstmShape, Normalisation, Training,
+    Architecture, BUNDLE_FORMAT_VERSION, Bundle, BundleMetadata, BundleNormalisation, Engine,
+    Golden, GoldenCase, LstmShape, Training,
 };
 pub use chain::{FallbackChain, VarianceBound};
-pub use error::{BundleError, PredictError};
+pub use error::{BuildError, BundleError, InferenceFault, PredictError};
 pub use extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHold};
 pub use gp::{GpConfig, OnlineGpPredictor, RefitMode};
 pub use onnx::{LSTM_REPLAY, OnnxPredictor};

@@ -4,8 +4,8 @@ use std::path::Path;
 use tactile_signal::{PredictorId, Schema};
 use tract_onnx::prelude::*;
 
-use crate::bundle::{Architecture, Bundle, Engine, LstmShape, Normalisation, Ports};
-use crate::error::{PredictError, tract_message};
+use crate::bundle::{Architecture, Bundle, BundleNormalisation, Engine, LstmShape, Ports};
+use crate::error::{BuildError, InferenceFault, PredictError, tract_message};
 use crate::history::{Corrected, History, check_outputs};
 use crate::predict::{Predictor, forecast_by_steps};
 use crate::static_plan::StaticState;
@@ -17,6 +17,43 @@ pub const LSTM_REPLAY: usize = 32;
 /// hidden` values). Shared, so copying the predictor's progress around a
 /// forecast copies pointers.
 pub(crate) type LstmState = Arc<[f32]>;
+
+/// Why a network run failed: the fault the per-sample path reports, or the
+/// engine's own error, which only the golden replay at load spells out.
+#[derive(Debug)]
+pub(crate) enum NetworkFailure {
+    /// Detected here, around the engine.
+    Fault(InferenceFault),
+    /// tract's plan refused to run.
+    Tract(TractError),
+    /// The static plan refused to run.
+    StaticPlan(String),
+}
+
+impl NetworkFailure {
+    fn fault(&self) -> InferenceFault {
+        match self {
+            NetworkFailure::Fault(fault) => *fault,
+            NetworkFailure::Tract(_) | NetworkFailure::StaticPlan(_) => InferenceFault::Run,
+        }
+    }
+}
+
+impl std::fmt::Display for NetworkFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NetworkFailure::Fault(fault) => fault.fmt(f),
+            NetworkFailure::Tract(error) => f.write_str(&tract_message(error)),
+            NetworkFailure::StaticPlan(message) => f.write_str(message),
+        }
+    }
+}
+
+impl From<InferenceFault> for NetworkFailure {
+    fn from(fault: InferenceFault) -> Self {
+        NetworkFailure::Fault(fault)
+    }
+}
 
 /// What runs the network.
 enum Runner {
@@ -41,9 +78,9 @@ impl Runner {
         }
     }
 
-    fn run(&mut self) -> Result<(), String> {
+    fn run(&mut self) -> Result<(), NetworkFailure> {
         match self {
-            Runner::Static(state) => state.run(),
+            Runner::Static(state) => state.run().map_err(NetworkFailure::StaticPlan),
             Runner::Tract(tract) => {
                 let TractRunner {
                     state,
@@ -56,24 +93,22 @@ impl Runner {
                     .zip(staged.iter())
                     .map(|(shape, data)| Tensor::from_shape(shape, data).map(TValue::from))
                     .collect::<TractResult<TVec<TValue>>>()
-                    .map_err(|e| tract_message(&e))?;
-                *outputs = state.run(inputs).map_err(|e| tract_message(&e))?;
+                    .map_err(NetworkFailure::Tract)?;
+                *outputs = state.run(inputs).map_err(NetworkFailure::Tract)?;
                 Ok(())
             }
         }
     }
 
-    fn output(&self, port: usize) -> Result<&[f32], String> {
+    fn output(&self, port: usize) -> Result<&[f32], InferenceFault> {
         match self {
             Runner::Static(state) => Ok(state.output(port)),
             Runner::Tract(tract) => tract
                 .outputs
                 .get(port)
-                .ok_or("missing output")?
-                .as_plain_ram()
-                .ok_or("output is not a plain tensor")?
-                .as_slice::<f32>()
-                .map_err(|e| tract_message(&e)),
+                .and_then(|value| value.as_plain_ram())
+                .and_then(|tensor| tensor.as_slice::<f32>().ok())
+                .ok_or(InferenceFault::Output { port }),
         }
     }
 }
@@ -90,7 +125,7 @@ pub(crate) struct Network {
     ports: Ports,
     lstm: Option<LstmShape>,
     zero_state: LstmState,
-    normalisation: Normalisation,
+    normalisation: BundleNormalisation,
     horizon: usize,
     n_out: usize,
 }
@@ -105,13 +140,14 @@ impl std::fmt::Debug for Network {
 }
 
 impl Network {
+    /// The network on `engine`; the error says why it cannot run there.
     pub(crate) fn new(bundle: &Bundle, engine: Engine) -> Result<Network, String> {
         let m = bundle.metadata();
         let plans = &bundle.plans;
         let runner = match engine {
-            Engine::Static => match &plans.fixed {
+            Engine::StaticPlan => match &plans.static_plan {
                 Ok(plan) => Runner::Static(plan.spawn()),
-                Err(why) => return Err(format!("no static plan: {why}")),
+                Err(why) => return Err(why.to_string()),
             },
             Engine::Tract => Runner::Tract(Box::new(TractRunner {
                 state: plans.tract.spawn().map_err(|e| tract_message(&e))?,
@@ -140,49 +176,52 @@ impl Network {
     /// Writes the normalised `rows` (selecting `columns` of each) into the input.
     fn fill<'a>(
         &mut self,
-        rows: impl Iterator<Item = &'a [f64]>,
+        mut rows: impl Iterator<Item = &'a [f64]>,
         columns: &[usize],
-    ) -> Result<(), String> {
+    ) -> Result<(), InferenceFault> {
         let slice = self.runner.input_mut(self.ports.input);
         let n_in = columns.len();
-        let (mean, std) = (
-            &self.normalisation.input_mean,
-            &self.normalisation.input_std,
-        );
+        let expected = slice.len() / n_in.max(1);
+        let input = &self.normalisation.input;
         let mut written = 0;
-        for (r, row) in rows.enumerate() {
-            let Some(dst) = slice.get_mut(r * n_in..(r + 1) * n_in) else {
-                return Err(format!(
-                    "more input rows than the network's {}",
-                    slice.len() / n_in.max(1)
-                ));
+        while let Some(row) = rows.next() {
+            let Some(dst) = slice.get_mut(written * n_in..(written + 1) * n_in) else {
+                return Err(InferenceFault::InputRows {
+                    expected,
+                    found: written + 1 + rows.count(),
+                });
             };
-            for ((d, &c), (m, s)) in dst.iter_mut().zip(columns).zip(mean.iter().zip(std)) {
+            for ((d, &c), (m, s)) in dst
+                .iter_mut()
+                .zip(columns)
+                .zip(input.mean.iter().zip(&input.std))
+            {
                 *d = ((row[c] - m) / s) as f32;
             }
             written += 1;
         }
         if written * n_in != slice.len() {
-            return Err(format!(
-                "filled {written} input rows, the network takes {}",
-                slice.len() / n_in.max(1)
-            ));
+            return Err(InferenceFault::InputRows {
+                expected,
+                found: written,
+            });
         }
         Ok(())
     }
 
     /// De-normalises the outputs (output channel order, `horizon × n_out`).
-    fn read_outputs(&self, mean: &mut [f64], variance: &mut [f64]) -> Result<(), String> {
+    fn read_outputs(&self, mean: &mut [f64], variance: &mut [f64]) -> Result<(), InferenceFault> {
         let mu = self.runner.output(self.ports.mean)?;
         let log_var = self.runner.output(self.ports.log_var)?;
         let len = self.horizon * self.n_out;
         if mu.len() != len || log_var.len() != len {
-            return Err(format!("outputs have {} values, expected {len}", mu.len()));
+            return Err(InferenceFault::OutputLength {
+                expected: len,
+                found: mu.len().min(log_var.len()),
+            });
         }
-        let (om, os) = (
-            &self.normalisation.output_mean,
-            &self.normalisation.output_std,
-        );
+        let output = &self.normalisation.output;
+        let (om, os) = (&output.mean, &output.std);
         for k in 0..len {
             let c = k % self.n_out;
             mean[k] = om[c] + os[c] * f64::from(mu[k]);
@@ -198,10 +237,10 @@ impl Network {
         columns: &[usize],
         mean: &mut [f64],
         variance: &mut [f64],
-    ) -> Result<(), String> {
+    ) -> Result<(), NetworkFailure> {
         self.fill(rows, columns)?;
         self.runner.run()?;
-        self.read_outputs(mean, variance)
+        Ok(self.read_outputs(mean, variance)?)
     }
 
     /// Feeds one sample to the LSTM from state `from`; returns the new state.
@@ -212,7 +251,7 @@ impl Network {
         from: &[f32],
         mean: &mut [f64],
         variance: &mut [f64],
-    ) -> Result<LstmState, String> {
+    ) -> Result<LstmState, NetworkFailure> {
         self.fill(std::iter::once(row), columns)?;
         let p = self.ports;
         let (h, c) = from.split_at(from.len() / 2);
@@ -231,8 +270,8 @@ impl Network {
         rows: impl ExactSizeIterator<Item = &'a [f64]>,
         mean: &mut [f64],
         variance: &mut [f64],
-    ) -> Result<(), String> {
-        let columns: Vec<usize> = (0..self.normalisation.input_mean.len()).collect();
+    ) -> Result<(), NetworkFailure> {
+        let columns: Vec<usize> = (0..self.normalisation.input.mean.len()).collect();
         if self.lstm.is_none() {
             return self.run_window(rows, &columns, mean, variance);
         }
@@ -321,21 +360,21 @@ pub struct OnnxPredictor {
 
 impl OnnxPredictor {
     /// Loads and validates the bundle in `dir` ([`Bundle::load`]) for `schema`.
-    pub fn load(dir: impl AsRef<Path>, schema: &Schema) -> Result<OnnxPredictor, PredictError> {
+    pub fn load(dir: impl AsRef<Path>, schema: &Schema) -> Result<OnnxPredictor, BuildError> {
         OnnxPredictor::new(&Bundle::load(dir, schema)?)
     }
 
     /// A predictor running `bundle`'s network on its default engine ([`Bundle::engine`]).
-    pub fn new(bundle: &Bundle) -> Result<OnnxPredictor, PredictError> {
+    pub fn new(bundle: &Bundle) -> Result<OnnxPredictor, BuildError> {
         OnnxPredictor::with_engine(bundle, bundle.engine())
     }
 
     /// A predictor running `bundle`'s network on `engine`; an error if the
     /// bundle cannot run there ([`Bundle::runs_on`]).
-    pub fn with_engine(bundle: &Bundle, engine: Engine) -> Result<OnnxPredictor, PredictError> {
+    pub fn with_engine(bundle: &Bundle, engine: Engine) -> Result<OnnxPredictor, BuildError> {
         let m = bundle.metadata();
-        let network =
-            Network::new(bundle, engine).map_err(|message| PredictError::Inference { message })?;
+        let network = Network::new(bundle, engine)
+            .map_err(|message| BuildError::Engine { engine, message })?;
         let channels = bundle.output_columns().len();
         let capacity = match m.architecture {
             Architecture::Lstm => LSTM_REPLAY.max(m.horizon),
@@ -383,8 +422,11 @@ impl OnnxPredictor {
         self.window
     }
 
-    fn inference(message: String) -> PredictError {
-        PredictError::Inference { message }
+    fn inference(&self, fault: InferenceFault) -> PredictError {
+        PredictError::Inference {
+            engine: self.network.engine,
+            fault,
+        }
     }
 
     /// Copies the network's output-order forecast into an anchor in schema order.
@@ -423,7 +465,7 @@ impl OnnxPredictor {
                 &mut self.out_mean,
                 &mut self.out_variance,
             )
-            .map_err(Self::inference)
+            .map_err(|failure| self.inference(failure.fault()))
     }
 
     /// LSTM: saves the state after sample `seq` and, when it is an anchor, its forecast.
@@ -468,9 +510,7 @@ impl OnnxPredictor {
         if self.architecture == Architecture::Lstm {
             // Anchors are stored as they are fed; one can only be missing
             // after its forecast was invalidated, which a replay restores.
-            return Err(Self::inference(format!(
-                "LSTM forecast at sample {anchor_seq} is missing"
-            )));
+            return Err(self.inference(InferenceFault::MissingForecast { seq: anchor_seq }));
         }
         let start = anchor_index + 1 - self.window;
         let history = &self.progress.history;
@@ -481,7 +521,7 @@ impl OnnxPredictor {
                 &mut self.out_mean,
                 &mut self.out_variance,
             )
-            .map_err(Self::inference)?;
+            .map_err(|failure| self.inference(failure.fault()))?;
         self.store_anchor(anchor_seq);
         Ok(row)
     }
@@ -497,9 +537,7 @@ impl OnnxPredictor {
         if keep == 0 && Some(seq) != self.first_seq {
             // No state saved before the corrected sample (capacity covers
             // the whole history plus one, so this needs a corrupted ledger).
-            return Err(Self::inference(format!(
-                "no LSTM state saved before sample {seq}"
-            )));
+            return Err(self.inference(InferenceFault::MissingState { seq }));
         }
         if keep == 0 {
             self.progress.first_checkpoint_seq = seq;
@@ -570,11 +608,12 @@ impl Predictor for OnnxPredictor {
         check_outputs(mean, variance, n)?;
         self.progress.history.check_next(seq)?;
         let row = self.prepare_anchor()?;
-        let anchor = self
-            .progress
-            .anchor
-            .as_ref()
-            .ok_or_else(|| Self::inference("forecast missing after preparation".into()))?;
+        let anchor = self.progress.anchor.as_ref().ok_or_else(|| {
+            // The anchor is the sample `row + 1` before `seq`.
+            self.inference(InferenceFault::MissingForecast {
+                seq: seq - 1 - row as u64,
+            })
+        })?;
         mean[..n].copy_from_slice(&anchor.mean[row * n..(row + 1) * n]);
         variance[..n].copy_from_slice(&anchor.variance[row * n..(row + 1) * n]);
         self.append(seq, &mean[..n], true)

@@ -5,7 +5,7 @@ use tactile_gp::Kernel;
 use tactile_signal::Schema;
 
 use crate::chain::{FallbackChain, VarianceBound};
-use crate::error::PredictError;
+use crate::error::BuildError;
 use crate::extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHold};
 use crate::gp::{GpConfig, OnlineGpPredictor, RefitMode};
 use crate::onnx::OnnxPredictor;
@@ -117,7 +117,7 @@ impl Default for GpSpec {
 
 impl GpSpec {
     /// Resolves channel names against `schema`.
-    pub fn to_config(&self, schema: &Schema) -> Result<GpConfig, PredictError> {
+    pub fn to_config(&self, schema: &Schema) -> Result<GpConfig, BuildError> {
         let mut input_channels = Vec::with_capacity(self.input_channels.len());
         for (i, name) in self.input_channels.iter().enumerate() {
             let column = if name.contains('.') {
@@ -125,7 +125,7 @@ impl GpSpec {
             } else {
                 schema.index_of(name)
             };
-            let column = column.ok_or_else(|| PredictError::Config {
+            let column = column.ok_or_else(|| BuildError::Config {
                 field: format!("input-channels[{i}]"),
                 message: format!(
                     "{name:?} is not a channel of the {} schema ({})",
@@ -171,13 +171,13 @@ impl PredictorSpec {
 }
 
 /// Prefixes the field a configuration error names with `prefix`.
-fn within(prefix: &str, error: PredictError) -> PredictError {
+fn within(prefix: &str, error: BuildError) -> BuildError {
     match error {
-        PredictError::Config { field, message } => PredictError::Config {
+        BuildError::Config { field, message } => BuildError::Config {
             field: format!("{prefix}{field}"),
             message,
         },
-        PredictError::Bundle(source) => PredictError::BundleAt {
+        BuildError::Bundle(source) => BuildError::BundleAt {
             field: format!("{prefix}bundle"),
             source,
         },
@@ -187,7 +187,7 @@ fn within(prefix: &str, error: PredictError) -> PredictError {
 
 /// Builds the predictor `spec` describes for a side with `schema`; errors
 /// name the field (`members[0].bundle`, `variance-bound[3]`, ...).
-pub fn build(spec: &PredictorSpec, schema: &Schema) -> Result<Box<dyn Predictor>, PredictError> {
+pub fn build(spec: &PredictorSpec, schema: &Schema) -> Result<Box<dyn Predictor>, BuildError> {
     build_at(spec, schema, "")
 }
 
@@ -195,9 +195,9 @@ fn build_at(
     spec: &PredictorSpec,
     schema: &Schema,
     prefix: &str,
-) -> Result<Box<dyn Predictor>, PredictError> {
+) -> Result<Box<dyn Predictor>, BuildError> {
     let channels = schema.len();
-    let built: Result<Box<dyn Predictor>, PredictError> = match spec {
+    let built: Result<Box<dyn Predictor>, BuildError> = match spec {
         PredictorSpec::Zoh { residual_window } => {
             ZeroOrderHold::new(channels, *residual_window).map(|p| Box::new(p) as _)
         }

@@ -1,8 +1,9 @@
 //! The fallback chain's gate and the gateway's predictor specification.
 
+use proptest::prelude::*;
 use tactile_predictor::{
-    FallbackChain, LinearExtrapolation, PredictError, Predictor, PredictorSpec, VarianceBound,
-    ZeroOrderHold, build,
+    BuildError, FallbackChain, LinearExtrapolation, PredictError, Predictor, PredictorSpec,
+    VarianceBound, ZeroOrderHold, build,
 };
 use tactile_signal::{PredictorId, Schema, Side};
 
@@ -70,16 +71,16 @@ fn members_that_cannot_predict_yet_are_skipped() {
 #[test]
 fn chain_construction_checks_its_arguments() {
     let err = FallbackChain::new(vec![], VarianceBound::Scalar(1.0)).unwrap_err();
-    assert!(matches!(err, PredictError::Config { ref field, .. } if field == "members"));
+    assert!(matches!(err, BuildError::Config { ref field, .. } if field == "members"));
     let mixed: Vec<Box<dyn Predictor>> = vec![
         Box::new(ZeroOrderHold::new(2, 8).unwrap()),
         Box::new(ZeroOrderHold::new(3, 8).unwrap()),
     ];
     let err = FallbackChain::new(mixed, VarianceBound::Scalar(1.0)).unwrap_err();
-    assert!(matches!(err, PredictError::Config { ref field, .. } if field == "members[1]"));
+    assert!(matches!(err, BuildError::Config { ref field, .. } if field == "members[1]"));
     let two: Vec<Box<dyn Predictor>> = vec![Box::new(ZeroOrderHold::new(2, 8).unwrap())];
     let err = FallbackChain::new(two, VarianceBound::PerChannel(vec![1.0, -1.0])).unwrap_err();
-    assert!(matches!(err, PredictError::Config { ref field, .. } if field == "variance-bound[1]"));
+    assert!(matches!(err, BuildError::Config { ref field, .. } if field == "variance-bound[1]"));
 }
 
 fn parse(text: &str) -> Result<PredictorSpec, toml::de::Error> {
@@ -120,9 +121,7 @@ fn unknown_fields_and_kinds_are_rejected_by_name() {
 fn build_errors_name_the_field() {
     let schema = Schema::one_dof(Side::Robot);
     let field_of = |text: &str| match build(&parse(text).unwrap(), &schema) {
-        Err(PredictError::Config { field, .. }) | Err(PredictError::BundleAt { field, .. }) => {
-            field
-        }
+        Err(BuildError::Config { field, .. }) | Err(BuildError::BundleAt { field, .. }) => field,
         Err(other) => panic!("expected a configuration error, got {other}"),
         Ok(_) => panic!("expected a configuration error, got a predictor"),
     };
@@ -170,4 +169,79 @@ fn a_member_short_of_history_is_kept_in_step_by_the_chosen_prediction() {
         sources[2..].iter().all(|&s| s == PredictorId::Linear),
         "{sources:?}"
     );
+}
+
+/// One call of a stream: a real sample, a missed one, or the late truth of
+/// the `back`-th newest predicted sample.
+#[derive(Debug, Clone)]
+enum Call {
+    Observe(f64),
+    Predict,
+    Correct { back: usize, value: f64 },
+}
+
+fn call() -> impl Strategy<Value = Call> {
+    prop_oneof![
+        (-10.0f64..10.0).prop_map(Call::Observe),
+        Just(Call::Predict),
+        (0usize..4, -10.0f64..10.0).prop_map(|(back, value)| Call::Correct { back, value }),
+    ]
+}
+
+proptest! {
+    /// Members that can always predict see the stream as they would alone,
+    /// and the chain returns the first whose variance passes the gate (the
+    /// last when none does).
+    #[test]
+    fn the_chain_predicts_what_its_first_passing_member_would_alone(
+        calls in proptest::collection::vec(call(), 1..40), bound in 0.01f64..10.0,
+    ) {
+        let mut c = chain(VarianceBound::Scalar(bound));
+        let mut alone: Vec<Box<dyn Predictor>> = vec![
+            Box::new(LinearExtrapolation::new(2, 8).unwrap()),
+            Box::new(ZeroOrderHold::new(2, 8).unwrap()),
+        ];
+        let mut predicted = Vec::new();
+        let mut seq = 0u64;
+        for first in [[0.0, 1.0], [0.5, -1.0]] {
+            c.observe(seq, &first).unwrap();
+            alone.iter_mut().for_each(|p| p.observe(seq, &first).unwrap());
+            seq += 1;
+        }
+        let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+        for call in calls {
+            match call {
+                Call::Observe(x) => {
+                    c.observe(seq, &[x, -x]).unwrap();
+                    alone.iter_mut().for_each(|p| p.observe(seq, &[x, -x]).unwrap());
+                    seq += 1;
+                }
+                Call::Predict => {
+                    c.predict_next(seq, &mut m, &mut v).unwrap();
+                    let mut expected: Option<(usize, [f64; 2], bool)> = None;
+                    for (i, p) in alone.iter_mut().enumerate() {
+                        let (mut pm, mut pv) = ([0.0; 2], [0.0; 2]);
+                        p.predict_next(seq, &mut pm, &mut pv).unwrap();
+                        let passes = pv.iter().all(|&var| var / bound <= 1.0);
+                        if expected.is_none_or(|(_, _, passed)| !passed) {
+                            expected = Some((i, pm, passes));
+                        }
+                    }
+                    let (i, pm, _) = expected.unwrap();
+                    prop_assert_eq!(c.last_source_index(), i);
+                    prop_assert_eq!(m, pm);
+                    predicted.push(seq);
+                    seq += 1;
+                }
+                Call::Correct { back, value } => {
+                    let Some(&late) = predicted.iter().rev().nth(back) else {
+                        continue;
+                    };
+                    predicted.retain(|&s| s != late);
+                    c.correct(late, &[value, value]).unwrap();
+                    alone.iter_mut().for_each(|p| p.correct(late, &[value, value]).unwrap());
+                }
+            }
+        }
+    }
 }

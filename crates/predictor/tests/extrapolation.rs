@@ -1,7 +1,7 @@
 //! Zero-order hold and linear extrapolation against closed forms.
 
 use proptest::prelude::*;
-use tactile_predictor::{LinearExtrapolation, PredictError, Predictor, ZeroOrderHold};
+use tactile_predictor::{BuildError, LinearExtrapolation, PredictError, Predictor, ZeroOrderHold};
 
 fn feed(p: &mut dyn Predictor, rows: &[Vec<f64>]) {
     for (seq, row) in rows.iter().enumerate() {
@@ -118,7 +118,7 @@ fn bad_calls_are_refused_with_what_is_wrong() {
     assert_eq!(m, [1.0, 2.0]);
     assert!(matches!(
         ZeroOrderHold::new(2, 0),
-        Err(PredictError::Config { field, .. }) if field == "residual-window"
+        Err(BuildError::Config { field, .. }) if field == "residual-window"
     ));
 }
 
