@@ -2,12 +2,12 @@ use std::fmt::Display;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use tactile_plan::{StaticPlan, Unsupported};
 use tactile_signal::{Schema, Side};
 use tract_onnx::pb;
 use tract_onnx::prelude::*;
 
 use crate::error::{BundleError, tract_message};
-use crate::static_plan::{StaticPlan, Unsupported};
 
 /// The bundle format version this crate reads (`docs/bundle.md`).
 pub const BUNDLE_FORMAT_VERSION: u64 = 1;
@@ -139,7 +139,7 @@ pub(crate) struct Ports {
 pub enum Engine {
     /// The [`StaticPlan`]: the decluttered graph with every buffer and
     /// index table fixed at load (the default wherever the graph compiles).
-    Static,
+    StaticPlan,
     /// tract's optimised `SimplePlan`.
     Tract,
 }
@@ -154,7 +154,7 @@ impl Engine {
     /// Lower-case name (`static`, `tract`).
     pub fn name(self) -> &'static str {
         match self {
-            Engine::Static => "static",
+            Engine::StaticPlan => "static",
             Engine::Tract => "tract",
         }
     }
@@ -165,7 +165,7 @@ impl Engine {
 #[derive(Debug, Clone)]
 pub(crate) struct Plans {
     pub(crate) tract: Arc<TypedSimplePlan>,
-    pub(crate) fixed: Result<Arc<StaticPlan>, Unsupported>,
+    pub(crate) static_plan: Result<Arc<StaticPlan>, Unsupported>,
     /// Shapes of the model's inputs, in model order.
     pub(crate) input_shapes: Vec<Vec<usize>>,
 }
@@ -263,7 +263,7 @@ impl Bundle {
             ports,
             golden_cases: golden.cases.len(),
         };
-        for engine in [Engine::Static, Engine::Tract] {
+        for engine in [Engine::StaticPlan, Engine::Tract] {
             if bundle.runs_on(engine) {
                 bundle.check_golden(&golden, engine)?;
             }
@@ -292,10 +292,10 @@ impl Bundle {
     }
 
     /// The engine a predictor made from this bundle runs on by default:
-    /// [`Engine::Static`] when the graph compiled to a static plan.
+    /// [`Engine::StaticPlan`] when the graph compiled to a static plan.
     pub fn engine(&self) -> Engine {
-        if self.plans.fixed.is_ok() {
-            Engine::Static
+        if self.plans.static_plan.is_ok() {
+            Engine::StaticPlan
         } else {
             Engine::Tract
         }
@@ -303,12 +303,12 @@ impl Bundle {
 
     /// Whether `engine` can run this bundle's network.
     pub fn runs_on(&self, engine: Engine) -> bool {
-        engine == Engine::Tract || self.plans.fixed.is_ok()
+        engine == Engine::Tract || self.plans.static_plan.is_ok()
     }
 
     /// Why the network did not compile to a static plan, if it did not.
     pub fn static_plan_refusal(&self) -> Option<&Unsupported> {
-        self.plans.fixed.as_ref().err()
+        self.plans.static_plan.as_ref().err()
     }
 
     /// Number of golden cases that were reproduced.
@@ -761,7 +761,7 @@ fn load_network(
         .into_typed()
         .and_then(|typed| typed.into_decluttered())
         .map_err(|e| onnx_error(tract_message(&e)))?;
-    let fixed = StaticPlan::compile(&decluttered).map(Arc::new);
+    let static_plan = StaticPlan::compile(&decluttered).map(Arc::new);
     // In model order, where the ports index them.
     let mut input_shapes = vec![Vec::new(); in_specs.len()];
     for ((_, dims), &pos) in in_specs.iter().zip(&input_pos) {
@@ -811,7 +811,7 @@ fn load_network(
     };
     let plans = Plans {
         tract: plan,
-        fixed,
+        static_plan,
         input_shapes,
     };
     Ok((plans, ports))

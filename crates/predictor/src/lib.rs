@@ -31,10 +31,11 @@
 //!
 //! tract-onnx parses the bundle's ONNX graph, fixes its shapes for batch 1
 //! and declutters it. Two executors can run the result ([`Engine`]): a
-//! [`StaticPlan`], which gives every value a fixed range of one arena and
-//! packs every constant matrix once for a blocked matrix-vector kernel
-//! (the default: nothing allocates per run), and tract's optimised plan,
-//! used for a graph the static plan does not cover. A bundle's golden
+//! [`StaticPlan`](tactile_plan::StaticPlan) (crate `tactile-plan`), which
+//! gives every value a fixed range of one arena and packs every constant
+//! matrix once for a blocked matrix-vector kernel (the default: nothing
+//! allocates per run), and tract's optimised plan, used for a graph the
+//! static plan does not cover. A bundle's golden
 //! cases are checked on both when loading.
 //!
 //! # Example
@@ -76,7 +77,6 @@ mod history;
 mod onnx;
 mod predict;
 mod spec;
-mod static_plan;
 
 pub use bundle::{
     Architecture, BUNDLE_FORMAT_VERSION, Bundle, BundleMetadata, Engine, Golden, GoldenCase,
@@ -89,4 +89,3 @@ pub use gp::{GpConfig, OnlineGpPredictor, RefitMode};
 pub use onnx::{LSTM_REPLAY, OnnxPredictor};
 pub use predict::Predictor;
 pub use spec::{GpSpec, PredictorSpec, build};
-pub use static_plan::{StaticPlan, StaticState, Unsupported};

@@ -1,6 +1,7 @@
 use std::collections::VecDeque;
 use std::path::Path;
 
+use tactile_plan::StaticState;
 use tactile_signal::{PredictorId, Schema};
 use tract_onnx::prelude::*;
 
@@ -8,7 +9,6 @@ use crate::bundle::{Architecture, Bundle, Engine, LstmShape, Normalisation, Port
 use crate::error::{PredictError, tract_message};
 use crate::history::{Corrected, History, check_outputs};
 use crate::predict::{Predictor, forecast_by_steps};
-use crate::static_plan::StaticState;
 
 /// Samples an LSTM predictor keeps to replay after a late correction.
 pub const LSTM_REPLAY: usize = 32;
@@ -21,7 +21,7 @@ pub(crate) type LstmState = Arc<[f32]>;
 /// What runs the network.
 enum Runner {
     /// The static plan: inputs are written into, and outputs read from, its arena.
-    Static(StaticState),
+    StaticPlan(StaticState),
     /// tract's plan: inputs staged here and wrapped in tensors per run.
     Tract(Box<TractRunner>),
 }
@@ -36,14 +36,14 @@ struct TractRunner {
 impl Runner {
     fn input_mut(&mut self, port: usize) -> &mut [f32] {
         match self {
-            Runner::Static(state) => state.input_mut(port),
+            Runner::StaticPlan(state) => state.input_mut(port),
             Runner::Tract(tract) => &mut tract.staged[port],
         }
     }
 
     fn run(&mut self) -> Result<(), String> {
         match self {
-            Runner::Static(state) => state.run(),
+            Runner::StaticPlan(state) => state.run().map_err(|e| e.to_string()),
             Runner::Tract(tract) => {
                 let TractRunner {
                     state,
@@ -65,7 +65,7 @@ impl Runner {
 
     fn output(&self, port: usize) -> Result<&[f32], String> {
         match self {
-            Runner::Static(state) => Ok(state.output(port)),
+            Runner::StaticPlan(state) => Ok(state.output(port)),
             Runner::Tract(tract) => tract
                 .outputs
                 .get(port)
@@ -109,8 +109,8 @@ impl Network {
         let m = bundle.metadata();
         let plans = &bundle.plans;
         let runner = match engine {
-            Engine::Static => match &plans.fixed {
-                Ok(plan) => Runner::Static(plan.spawn()),
+            Engine::StaticPlan => match &plans.static_plan {
+                Ok(plan) => Runner::StaticPlan(plan.spawn()),
                 Err(why) => return Err(format!("no static plan: {why}")),
             },
             Engine::Tract => Runner::Tract(Box::new(TractRunner {

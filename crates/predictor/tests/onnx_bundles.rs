@@ -79,11 +79,11 @@ fn check_side(side: Side) {
         // Every shipped network runs on the static plan by default.
         assert_eq!(
             bundle.engine(),
-            Engine::Static,
+            Engine::StaticPlan,
             "{arch}: {:?}",
             bundle.static_plan_refusal()
         );
-        for engine in [Engine::Static, Engine::Tract] {
+        for engine in [Engine::StaticPlan, Engine::Tract] {
             check_bundle(&bundle, &dir, &schema, engine, arch);
         }
     }
@@ -204,7 +204,7 @@ fn static_and_tract_engines_make_the_same_predictions_on_a_stream() {
             };
             let bundle = Bundle::load(&dir, &schema).unwrap();
             let m = bundle.metadata().clone();
-            let mut fast = OnnxPredictor::with_engine(&bundle, Engine::Static).unwrap();
+            let mut fast = OnnxPredictor::with_engine(&bundle, Engine::StaticPlan).unwrap();
             let mut reference = OnnxPredictor::with_engine(&bundle, Engine::Tract).unwrap();
             let n = schema.len();
             let (mean, std) = (&m.normalisation.input_mean, &m.normalisation.input_std);
