@@ -1,6 +1,7 @@
 use std::collections::VecDeque;
 use std::path::Path;
 
+use tactile_plan::StaticState;
 use tactile_signal::{PredictorId, Schema};
 use tract_onnx::prelude::*;
 
@@ -8,7 +9,6 @@ use crate::bundle::{Architecture, Bundle, BundleNormalisation, Engine, LstmShape
 use crate::error::{BuildError, InferenceFault, PredictError, tract_message};
 use crate::history::{Corrected, History, check_outputs};
 use crate::predict::{Predictor, forecast_by_steps};
-use crate::static_plan::StaticState;
 
 /// Samples an LSTM predictor keeps to replay after a late correction.
 pub const LSTM_REPLAY: usize = 32;
@@ -27,7 +27,7 @@ pub(crate) enum NetworkFailure {
     /// tract's plan refused to run.
     Tract(TractError),
     /// The static plan refused to run.
-    StaticPlan(String),
+    StaticPlan(tactile_plan::RunError),
 }
 
 impl NetworkFailure {
@@ -44,7 +44,7 @@ impl std::fmt::Display for NetworkFailure {
         match self {
             NetworkFailure::Fault(fault) => fault.fmt(f),
             NetworkFailure::Tract(error) => f.write_str(&tract_message(error)),
-            NetworkFailure::StaticPlan(message) => f.write_str(message),
+            NetworkFailure::StaticPlan(error) => error.fmt(f),
         }
     }
 }
@@ -58,7 +58,7 @@ impl From<InferenceFault> for NetworkFailure {
 /// What runs the network.
 enum Runner {
     /// The static plan: inputs are written into, and outputs read from, its arena.
-    Static(StaticState),
+    StaticPlan(StaticState),
     /// tract's plan: inputs staged here and wrapped in tensors per run.
     Tract(Box<TractRunner>),
 }
@@ -73,14 +73,14 @@ struct TractRunner {
 impl Runner {
     fn input_mut(&mut self, port: usize) -> &mut [f32] {
         match self {
-            Runner::Static(state) => state.input_mut(port),
+            Runner::StaticPlan(state) => state.input_mut(port),
             Runner::Tract(tract) => &mut tract.staged[port],
         }
     }
 
     fn run(&mut self) -> Result<(), NetworkFailure> {
         match self {
-            Runner::Static(state) => state.run().map_err(NetworkFailure::StaticPlan),
+            Runner::StaticPlan(state) => state.run().map_err(NetworkFailure::StaticPlan),
             Runner::Tract(tract) => {
                 let TractRunner {
                     state,
@@ -102,7 +102,7 @@ impl Runner {
 
     fn output(&self, port: usize) -> Result<&[f32], InferenceFault> {
         match self {
-            Runner::Static(state) => Ok(state.output(port)),
+            Runner::StaticPlan(state) => Ok(state.output(port)),
             Runner::Tract(tract) => tract
                 .outputs
                 .get(port)
@@ -146,8 +146,8 @@ impl Network {
         let plans = &bundle.plans;
         let runner = match engine {
             Engine::StaticPlan => match &plans.static_plan {
-                Ok(plan) => Runner::Static(plan.spawn()),
-                Err(why) => return Err(why.to_string()),
+                Ok(plan) => Runner::StaticPlan(plan.spawn()),
+                Err(why) => return Err(format!("no static plan: {why}")),
             },
             Engine::Tract => Runner::Tract(Box::new(TractRunner {
                 state: plans.tract.spawn().map_err(|e| tract_message(&e))?,

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use tactile_signal::Schema;
 
 use crate::error::BundleError;
-use crate::static_plan::Unsupported;
+use tactile_plan::Unsupported;
 
 mod golden;
 mod metadata;

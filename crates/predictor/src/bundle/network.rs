@@ -11,7 +11,7 @@ use tract_onnx::prelude::*;
 use super::metadata::{Architecture, BundleMetadata, LstmShape};
 use super::validate::mismatch;
 use crate::error::{BundleError, tract_message};
-use crate::static_plan::{StaticPlan, Unsupported};
+use tactile_plan::{StaticPlan, Unsupported};
 
 /// Positions of the named tensors among the plan's inputs and outputs.
 #[derive(Debug, Clone, Copy)]
