@@ -15,11 +15,11 @@ use tract_core::ops::source::TypedSource;
 use tract_core::prelude::*;
 use tract_core::tract_linalg::routines::Func;
 
+use crate::SimdLevel;
 use crate::error::{Unsupported, UnsupportedReason as Reason, tract_message};
 use crate::index::{broadcast_position, for_each_index, position};
 use crate::ir::{BinaryLayout, BinaryOp, Instr, StaticPlan};
 use crate::kernel::Lanes;
-use crate::SimdLevel;
 
 /// A value of the graph during compilation.
 #[derive(Clone)]
@@ -164,8 +164,7 @@ impl Compiler {
                 },
             );
         } else if let Some(bin) = node.op_as::<TypedBinOp>() {
-            let op = BinaryOp::of(&*bin.0)
-                .ok_or(Reason::BinaryOperator { op: bin.0.name() })?;
+            let op = BinaryOp::of(&*bin.0).ok_or(Reason::BinaryOperator { op: bin.0.name() })?;
             if bin.1.is_some() {
                 return Err(Reason::Quantised {
                     op: "binary operator",

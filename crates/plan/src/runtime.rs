@@ -143,7 +143,9 @@ impl State for RuntimeState {
         }
         self.state.run()?;
         (0..plan.output_count())
-            .map(|i| Ok(Tensor::from_shape(plan.output_shape(i), self.state.output(i))?.into_tvalue()))
+            .map(|i| {
+                Ok(Tensor::from_shape(plan.output_shape(i), self.state.output(i))?.into_tvalue())
+            })
             .collect()
     }
 

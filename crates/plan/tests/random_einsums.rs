@@ -53,21 +53,23 @@ fn matvec_problem() -> impl Strategy<Value = MatVecProblem> {
             )
         })
         .prop_map(
-            |(out, summed, w_order, x_order, out_order, unit_axis, w_first, seed)| {
-                MatVecProblem {
-                    out: out.into_iter().zip(['a', 'b']).map(|(d, c)| (c, d)).collect(),
-                    summed: summed
-                        .into_iter()
-                        .zip(['k', 'l'])
-                        .map(|(d, c)| (c, d))
-                        .collect(),
-                    w_order,
-                    x_order,
-                    out_order,
-                    unit_axis,
-                    w_first,
-                    seed,
-                }
+            |(out, summed, w_order, x_order, out_order, unit_axis, w_first, seed)| MatVecProblem {
+                out: out
+                    .into_iter()
+                    .zip(['a', 'b'])
+                    .map(|(d, c)| (c, d))
+                    .collect(),
+                summed: summed
+                    .into_iter()
+                    .zip(['k', 'l'])
+                    .map(|(d, c)| (c, d))
+                    .collect(),
+                w_order,
+                x_order,
+                out_order,
+                unit_axis,
+                w_first,
+                seed,
             },
         )
 }
@@ -206,32 +208,46 @@ impl ChainProblem {
         let mut h = m.add_source("x", f32::fact([1, self.input])).unwrap();
         let mut width = self.input;
         let mut terms = 0;
-        let scalar = |m: &mut TypedModel, name: String, v: f32| {
-            m.add_const(name, tensor2(&[[v]])).unwrap()
-        };
+        let scalar =
+            |m: &mut TypedModel, name: String, v: f32| m.add_const(name, tensor2(&[[v]])).unwrap();
         for (l, &(n, act)) in self.layers.iter().enumerate() {
             let seed = self.seed.wrapping_add(10 * l as u64);
             let scale = 1.0 / (width as f32).sqrt();
             let w = m
-                .add_const(format!("w{l}"), tensor_with(&[n, width], seed, |v| v * scale))
+                .add_const(
+                    format!("w{l}"),
+                    tensor_with(&[n, width], seed, |v| v * scale),
+                )
                 .unwrap();
-            h = m.wire_node(format!("mm{l}"), einsum("mk,nk->mn"), &[h, w]).unwrap()[0];
-            let b = m.add_const(format!("b{l}"), tensor(&[1, n], seed + 1)).unwrap();
-            h = m.wire_node(format!("bias{l}"), math::add(), &[h, b]).unwrap()[0];
+            h = m
+                .wire_node(format!("mm{l}"), einsum("mk,nk->mn"), &[h, w])
+                .unwrap()[0];
+            let b = m
+                .add_const(format!("b{l}"), tensor(&[1, n], seed + 1))
+                .unwrap();
+            h = m
+                .wire_node(format!("bias{l}"), math::add(), &[h, b])
+                .unwrap()[0];
             if act >= 1 {
                 let low = scalar(&mut m, format!("low{l}"), if act == 1 { 0.0 } else { -1.0 });
-                h = m.wire_node(format!("max{l}"), math::max(), &[h, low]).unwrap()[0];
+                h = m
+                    .wire_node(format!("max{l}"), math::max(), &[h, low])
+                    .unwrap()[0];
             }
             if act == 2 {
                 let high = scalar(&mut m, format!("high{l}"), 1.0);
-                h = m.wire_node(format!("min{l}"), math::min(), &[h, high]).unwrap()[0];
+                h = m
+                    .wire_node(format!("min{l}"), math::min(), &[h, high])
+                    .unwrap()[0];
             }
             terms += width;
             width = n;
         }
         let half = width / 2;
         let head = m.wire_node("head", Slice::new(1, 0, half), &[h]).unwrap()[0];
-        let tail = m.wire_node("tail", Slice::new(1, half, width), &[h]).unwrap()[0];
+        let tail = m
+            .wire_node("tail", Slice::new(1, half, width), &[h])
+            .unwrap()[0];
         let joined = m
             .wire_node("join", TypedConcat::new(1), &[tail, head])
             .unwrap()[0];

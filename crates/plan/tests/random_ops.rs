@@ -50,7 +50,10 @@ fn binary_problem() -> impl Strategy<Value = BinaryProblem> {
         })
         .prop_map(|(op, out, unit_a, unit_b, constant, seed)| {
             let shape = |unit: &[bool]| -> Vec<usize> {
-                out.iter().zip(unit).map(|(&d, &u)| if u { 1 } else { d }).collect()
+                out.iter()
+                    .zip(unit)
+                    .map(|(&d, &u)| if u { 1 } else { d })
+                    .collect()
             };
             BinaryProblem {
                 op,
@@ -222,9 +225,7 @@ impl AxisProblem {
         let back = m
             .wire_node("move_back", AxisOp::Move(self.added, rank - 1), &[added])
             .unwrap()[0];
-        let removed = m
-            .wire_node("rm", AxisOp::Rm(rank - 1), &[back])
-            .unwrap()[0];
+        let removed = m.wire_node("rm", AxisOp::Rm(rank - 1), &[back]).unwrap()[0];
         let mut outputs = vec![moved, removed];
         let dims = m.outlet_fact(moved).unwrap().shape.to_tvec();
         if self.merge + 1 < dims.len() {

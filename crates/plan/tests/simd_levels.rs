@@ -48,7 +48,9 @@ fn check_matvec(rows: usize, cols: usize, seed: u64, level: SimdLevel) -> Result
         let scale: f32 = row.iter().zip(xs).map(|(a, b)| (a * b).abs()).sum();
         let tol = 2.0 * cols as f32 * f32::EPSILON * scale.max(f32::MIN_POSITIVE);
         if (got - want).abs() > tol {
-            return Err(format!("{level}: row {r}: {got} vs {want} (tolerance {tol})"));
+            return Err(format!(
+                "{level}: row {r}: {got} vs {want} (tolerance {tol})"
+            ));
         }
     }
     Ok(())

@@ -106,16 +106,26 @@ pub fn compare_at(
     for run in 0..2 {
         state.run().map_err(|e| e.to_string())?;
         if want.len() != plan.output_count() {
-            return Err(format!("{} outputs, tract has {}", plan.output_count(), want.len()));
+            return Err(format!(
+                "{} outputs, tract has {}",
+                plan.output_count(),
+                want.len()
+            ));
         }
         for (k, want) in want.iter().enumerate() {
             let (got, want) = (state.output(k), floats(want));
             if got.len() != want.len() {
-                return Err(format!("output {k}: {} values, tract {}", got.len(), want.len()));
+                return Err(format!(
+                    "output {k}: {} values, tract {}",
+                    got.len(),
+                    want.len()
+                ));
             }
             for (i, (&g, &w)) in got.iter().zip(want).enumerate() {
                 if !close(g, w, terms) {
-                    return Err(format!("{level}, run {run}: output {k}[{i}]: {g} vs tract {w}"));
+                    return Err(format!(
+                        "{level}, run {run}: output {k}[{i}]: {g} vs tract {w}"
+                    ));
                 }
             }
         }
