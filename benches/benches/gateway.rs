@@ -389,9 +389,9 @@ fn missed_deadline(_c: &mut Criterion) {
         );
         // A realistic stream (the networks were trained on the simulator):
         // the simulated operator of the tapping task.
-        let sim = tactile_signal::simulate(
-            tactile_signal::Task::TappingMaxStiffnessZ,
-            &tactile_signal::SimConfig::default(),
+        let sim = tactile_sim::simulate(
+            tactile_sim::Task::TappingMaxStiffnessZ,
+            &tactile_sim::SimConfig::default(),
             5.5,
             0,
         )

@@ -46,20 +46,20 @@ create_exception!(
     tactile,
     SimError,
     TactileError,
-    "The simulator's configuration is invalid or its loop went unstable (tactile-signal `SimError`)."
+    "The simulator's configuration is invalid or its loop went unstable (tactile-sim `SimError`)."
 );
 create_exception!(
     tactile,
     ImpairmentError,
     TactileError,
-    "A network-impairment configuration is invalid or cannot be read (tactile-signal `ImpairmentError`)."
+    "A network-impairment configuration is invalid or cannot be read (tactile-sim `ImpairmentError`)."
 );
 
 create_exception!(
     tactile,
     FormatError,
     TraceError,
-    "A trace file cannot be read or written (tactile-signal `FormatError`; names the file, line and column)."
+    "A trace file cannot be read or written (tactile-signal `FormatError`; names the file, the line, cell or array element, and what was expected)."
 );
 create_exception!(
     tactile,
@@ -120,23 +120,30 @@ pub(crate) fn trace(e: tactile_signal::TraceError) -> PyErr {
     }
 }
 
-/// `tactile_signal::SimError` as `tactile.SimError`.
-pub(crate) fn sim(e: tactile_signal::SimError) -> PyErr {
-    SimError::new_err(message(&e))
+/// `tactile_sim::SimError` as `tactile.SimError`, or as its file's class when
+/// writing the simulated output failed.
+pub(crate) fn sim(e: tactile_sim::SimError) -> PyErr {
+    match e {
+        tactile_sim::SimError::Format(e) => format(e),
+        e => SimError::new_err(message(&e)),
+    }
 }
 
-/// `tactile_signal::ImpairmentError` as `tactile.ImpairmentError`.
-pub(crate) fn impairment(e: tactile_signal::ImpairmentError) -> PyErr {
+/// `tactile_sim::ImpairmentError` as `tactile.ImpairmentError`.
+pub(crate) fn impairment(e: tactile_sim::ImpairmentError) -> PyErr {
     ImpairmentError::new_err(message(&e))
 }
 
-/// `tactile_signal::FormatError` as `tactile.FormatError`, or the schema or trace
-/// class when that is what failed.
+/// `tactile_signal::FormatError` as `tactile.FormatError`, or as
+/// `tactile.SchemaError` / `tactile.TraceError` when the schema or the trace
+/// built from the file is what failed (the message still names the file).
 pub(crate) fn format(e: tactile_signal::FormatError) -> PyErr {
-    match e {
-        tactile_signal::FormatError::Schema(e) => schema(e),
-        tactile_signal::FormatError::Trace(e) => trace(e),
-        e => FormatError::new_err(message(&e)),
+    use tactile_signal::FormatErrorKind as K;
+    let text = message(&e);
+    match e.kind {
+        K::Schema(_) => SchemaError::new_err(text),
+        K::Trace(_) => TraceError::new_err(text),
+        _ => FormatError::new_err(text),
     }
 }
 

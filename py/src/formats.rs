@@ -1,12 +1,12 @@
-//! Bindings of the trace importers and exporters of `tactile-signal`.
+//! Bindings of the trace importers and exporters of `tactile-signal`, and of
+//! `tactile-sim`'s jittered paper-CSV writer.
 
 use std::path::PathBuf;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use tactile_signal::{
-    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, PaperCsvOptions, TimeUnit,
-};
+use tactile_signal::{ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, TimeUnit};
+use tactile_sim::PaperCsvOptions;
 
 use crate::errors;
 use crate::signal::{PySchema, PyTrace, PyTracePair};
@@ -184,8 +184,10 @@ pub(crate) fn write_paper_csv(
     seed: u64,
 ) -> PyResult<()> {
     let t = &trace.inner;
-    py.detach(|| tactile_signal::write_paper_csv(t, &path, clock_offset_us, jitter_sd_us, seed))
-        .map_err(errors::format)
+    py.detach(|| {
+        tactile_sim::write_jittered_paper_csv(t, &path, clock_offset_us, jitter_sd_us, seed)
+    })
+    .map_err(errors::sim)
 }
 
 /// Writes a pair as the paper's Client (operator) and Server (robot) files; the
@@ -207,6 +209,6 @@ pub(crate) fn write_client_server(
         seed,
     };
     let p = &pair.inner;
-    py.detach(|| tactile_signal::write_client_server(p, &client, &server, &options))
-        .map_err(errors::format)
+    py.detach(|| tactile_sim::write_jittered_client_server(p, &client, &server, &options))
+        .map_err(errors::sim)
 }

@@ -9,16 +9,19 @@
 //!
 //! The Python-facing API and its shapes are documented in
 //! `python/tactile/_core.pyi`, which a test checks against this module.
+#![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
 mod arrays;
 mod errors;
 mod formats;
 mod gp;
+mod impairment;
 mod names;
 mod recording;
 mod sfv;
 mod signal;
+mod sim;
 mod windows;
 
 use pyo3::prelude::*;
@@ -44,12 +47,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<signal::PySchema>()?;
     m.add_class::<signal::PyTrace>()?;
     m.add_class::<signal::PyTracePair>()?;
-    m.add_class::<signal::PySimConfig>()?;
-    m.add_class::<signal::PySimulation>()?;
-    m.add_class::<signal::PyImpairment>()?;
-    m.add_class::<signal::PySchedule>()?;
-    m.add_function(wrap_pyfunction!(signal::tasks, m)?)?;
-    m.add_function(wrap_pyfunction!(signal::simulate, m)?)?;
+    m.add_class::<sim::PySimConfig>()?;
+    m.add_class::<sim::PySimulation>()?;
+    m.add_class::<impairment::PyImpairment>()?;
+    m.add_class::<impairment::PySchedule>()?;
+    m.add_function(wrap_pyfunction!(sim::tasks, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(formats::read_iotactilesim, m)?)?;
     m.add_function(wrap_pyfunction!(formats::read_delimited, m)?)?;
     m.add_function(wrap_pyfunction!(formats::write_delimited, m)?)?;

@@ -685,7 +685,7 @@ impl Resolver<'_> {
             trace: {
                 let parsed = crate::peer::TraceSource::parse(
                     &d.trace,
-                    tactile_signal::Task::TappingMaxStiffnessZ,
+                    tactile_sim::Task::TappingMaxStiffnessZ,
                     d.seed,
                 )
                 .map_err(|e| self.invalid("demo.trace", e))?;

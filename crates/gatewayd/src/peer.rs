@@ -9,9 +9,10 @@ use crate::clock::monotonic_ns;
 use crate::config::Services;
 use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node};
 use tactile_signal::{
-    DelimitedOptions, Fate, FormatError, Impairment, MAX_CHANNELS, Sample, SampleFlags, Schema,
-    Side, SimConfig, SimError, Task, Trace, read_delimited, read_iotactilesim, read_npy, simulate,
+    DelimitedOptions, FormatError, MAX_CHANNELS, Sample, SampleFlags, Schema, Side, Trace,
+    read_delimited, read_iotactilesim, read_npy,
 };
+use tactile_sim::{Fate, Impairment, SimConfig, SimError, Task, simulate};
 
 /// Failures of a peer.
 #[derive(Debug, thiserror::Error)]

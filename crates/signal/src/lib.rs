@@ -1,6 +1,7 @@
 //! tactile-signal: the channel schema, the wire sample, traces and their
-//! importers, the MCAP recording layout, supervised windows, metrics, network
-//! impairments and a bilateral teleoperation simulator.
+//! importers, the MCAP recording layout, supervised windows and metrics —
+//! the vocabulary shared by the gateway, the peers, the simulator
+//! (`tactile-sim`) and the Python wheel.
 //!
 //! Each side of a haptic teleoperation loop (the operator `H`, the robot `R`)
 //! emits one sample per millisecond. With the paper's default [`Schema`] a
@@ -32,7 +33,8 @@
 //!   `t_k = t_start + k / rate` for `t_start = max(first stamps)`,
 //!   `k = 0 ..= floor((min(last stamps) − t_start) · rate)`.
 //!   [`write_paper_csv`] / [`write_client_server`] write it, with a clock
-//!   offset and Gaussian stamp jitter.
+//!   offset and per-stamp jitter supplied by the caller (`tactile-sim` draws
+//!   it seeded and Gaussian).
 //! - [`read_iotactilesim`]: IoTactileSim's `sDB.txt` (`MP_* → p_*`,
 //!   `MV_* → v_*`, `SF_* → f_*`, time in ms at a constant step).
 //! - [`read_delimited`] / [`write_delimited`]: CSV/TSV with a header, columns
@@ -40,8 +42,9 @@
 //!   float64 or float32 arrays.
 //!
 //! A truncated row, a non-numeric or non-finite cell, a wrong column count,
-//! an empty or header-only file is a [`FormatError`] naming the file, line and
-//! column — never a shorter trace.
+//! an empty or header-only file is a [`FormatError`] — never a shorter trace:
+//! the file, where in it ([`Location`]: line, cell or array element) and what
+//! was expected and found there ([`FormatErrorKind`]).
 //!
 //! # Recordings
 //! [`Recorder`] writes MCAP: topics `/operator/in`, `/operator/out`,
@@ -103,9 +106,9 @@
 //! # Ok(())
 //! # }
 //! ```
+#![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-// ---- signal-core owns the modules and re-exports below ----
 mod formats;
 mod metrics;
 mod recording;
@@ -115,9 +118,9 @@ mod windows;
 mod wire;
 
 pub use formats::{
-    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, FormatError, PaperCsvOptions,
-    TimeUnit, read_client_server, read_delimited, read_iotactilesim, read_npy, write_client_server,
-    write_delimited, write_npy, write_paper_csv,
+    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, FormatError, FormatErrorKind,
+    Location, TimeUnit, read_client_server, read_delimited, read_iotactilesim, read_npy,
+    write_client_server, write_delimited, write_npy, write_paper_csv,
 };
 pub use metrics::{
     ACC_RANGE_SHARE, ACC_REL_EPSILON, ACC_REL_THRESHOLD, ChannelStats, Evaluator, Metrics,
@@ -138,15 +141,3 @@ pub use wire::{
     Sample, SampleFlags, WIRE_VERSION, WireError,
 };
 
-// ---- signal-sim owns the modules and re-exports below ----
-mod impairment;
-mod sim;
-
-pub use impairment::{
-    DelayConfig, Delivery, DuplicateConfig, Fate, Impairment, ImpairmentConfig, ImpairmentError,
-    JitterConfig, Link, LossConfig, ReorderConfig, Schedule, Timeliness, TimelinessCounts,
-};
-pub use sim::{
-    DeviceConfig, EnvironmentConfig, GroundTruth, HandConfig, RobotConfig, SIM_CHANNELS,
-    SensorConfig, SimConfig, SimError, Simulation, Task, Touch, simulate,
-};

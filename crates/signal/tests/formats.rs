@@ -1,10 +1,17 @@
 use std::path::{Path, PathBuf};
 
 use tactile_signal::{
-    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, FormatError, PaperCsvOptions,
-    Schema, Side, TimeUnit, Trace, TracePair, read_client_server, read_delimited,
-    read_iotactilesim, read_npy, write_client_server, write_delimited, write_npy,
+    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, FormatError,
+    FormatErrorKind as K, Location, Schema, Side, TimeUnit, Trace, TracePair, read_client_server,
+    read_delimited, read_iotactilesim, read_npy, write_client_server, write_delimited, write_npy,
+    write_paper_csv,
 };
+
+/// Where `e` is and what it says, after checking that it names the file `name`.
+fn located(e: FormatError, name: &str) -> (Location, K) {
+    assert!(e.path.ends_with(name), "{e}: does not name {name}");
+    (e.at, e.kind)
+}
 
 fn sdb_path() -> Option<PathBuf> {
     let path =
@@ -97,62 +104,60 @@ fn iotactilesim_columns_are_matched_by_name_in_any_order_and_case() {
 fn malformed_iotactilesim_files_name_the_problem() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let err = |name: &str, text: &str| read_iotactilesim(write(d, name, text)).unwrap_err();
+    let raw = |name: &str, text: &str| read_iotactilesim(write(d, name, text)).unwrap_err();
+    let err = |name: &str, text: &str| located(raw(name, text), name);
 
-    assert!(matches!(err("empty.txt", ""), FormatError::Empty { .. }));
+    assert!(matches!(err("empty.txt", ""), (Location::File, K::Empty)));
     assert!(matches!(
         err("blank.txt", "\n  \n"),
-        FormatError::Empty { .. }
+        (Location::File, K::Empty)
     ));
     assert!(matches!(
         err("header.txt", SDB_HEADER),
-        FormatError::HeaderOnly { .. }
+        (Location::File, K::HeaderOnly)
     ));
 
     let truncated = format!("{SDB_HEADER}{SDB_ROW}1002\t0\t0\t0\t0");
-    match err("trunc.txt", &truncated) {
-        FormatError::TruncatedRow {
-            line: 3,
-            found: 5,
-            expected: 10,
-            path,
-        } => assert!(path.ends_with("trunc.txt")),
-        other => panic!("{other:?}"),
-    }
+    assert!(matches!(
+        err("trunc.txt", &truncated),
+        (
+            Location::Line(3),
+            K::TruncatedRow {
+                found: 5,
+                expected: 10,
+            }
+        )
+    ));
 
     let short_mid = format!("{SDB_HEADER}1001\t0\t0\n{SDB_ROW}");
     assert!(matches!(
         err("short.txt", &short_mid),
-        FormatError::WrongColumnCount {
-            line: 2,
-            found: 3,
-            expected: 10,
-            ..
-        }
+        (
+            Location::Line(2),
+            K::WrongColumnCount {
+                found: 3,
+                expected: 10,
+            }
+        )
     ));
 
     let bad = format!("{SDB_HEADER}{SDB_ROW}1002\t0\t0\tx1\t0\t0\t0\t0\t0\t0\n");
-    let e = err("bad.txt", &bad);
-    assert!(
-        matches!(&e, FormatError::NonNumeric { line: 3, column: 4, name, text, .. } if name == "SF_z" && text == "x1"),
-        "{e:?}"
-    );
+    let e = raw("bad.txt", &bad);
     assert!(e.to_string().contains("bad.txt:3:4"), "{e}");
+    assert!(
+        matches!(located(e, "bad.txt"), (Location::Cell { line: 3, column: 4 }, K::NonNumeric { name, found }) if name == "SF_z" && found == "x1"),
+    );
 
     let nan = format!("{SDB_HEADER}{SDB_ROW}1002\t0\t0\t0\tNaN\t0\t0\t0\t0\t0\n");
     assert!(matches!(
         err("nan.txt", &nan),
-        FormatError::NonFinite {
-            line: 3,
-            column: 5,
-            ..
-        }
+        (Location::Cell { line: 3, column: 5 }, K::NonFinite { name, found }) if name == "MV_x" && found.is_nan()
     ));
 
     let missing = "time\tSF_x\n1\t2\n";
     assert!(matches!(
         err("missing.txt", missing),
-        FormatError::MissingColumn { name, .. } if name == "MP_x"
+        (Location::File, K::MissingColumn { name }) if name == "MP_x"
     ));
 
     let gap = format!(
@@ -162,12 +167,12 @@ fn malformed_iotactilesim_files_name_the_problem() {
     );
     assert!(matches!(
         err("gap.txt", &gap),
-        FormatError::IrregularTime { line: 4, .. }
+        (Location::Line(4), K::IrregularTime { found, expected }) if found == 2.0 && expected == 1.0
     ));
 
     assert!(matches!(
-        read_iotactilesim(d.join("absent.txt")).unwrap_err(),
-        FormatError::Io { .. }
+        located(read_iotactilesim(d.join("absent.txt")).unwrap_err(), "absent.txt"),
+        (Location::File, K::Io(_))
     ));
 }
 
@@ -175,6 +180,16 @@ fn malformed_iotactilesim_files_name_the_problem() {
 fn signal(side: Side, channel: usize, t: f64) -> f64 {
     let phase = channel as f64 * 0.7 + if side == Side::Robot { 0.3 } else { 0.0 };
     (2.0 * std::f64::consts::PI * (1.0 + 0.1 * channel as f64) * t + phase).sin()
+}
+
+/// Stamp jitter of RMS `sd_us` µs that needs no RNG: `√2 sd sin(k φ)` with
+/// `φ` the golden angle, which never repeats and averages to zero.
+fn stamp_jitter(sd_us: f64) -> impl FnMut() -> f64 {
+    let mut k = 0.0_f64;
+    move || {
+        k += 1.0;
+        std::f64::consts::SQRT_2 * sd_us * (k * 2.399_963_229_728_653).sin()
+    }
 }
 
 fn synthetic(side: Side, t0_ns: i64, n: usize) -> Trace {
@@ -196,8 +211,8 @@ fn client_server_files_with_clock_offset_and_jitter_import_aligned_on_a_1_khz_gr
     let offset_us = 2_750_000;
     let client = dir.path().join("TaskClient.csv");
     let server = dir.path().join("TaskServer.csv");
-    tactile_signal::write_paper_csv(&operator, &client, 0, 40.0, 7).unwrap();
-    tactile_signal::write_paper_csv(&robot, &server, offset_us, 40.0, 8).unwrap();
+    write_paper_csv(&operator, &client, 0, stamp_jitter(40.0)).unwrap();
+    write_paper_csv(&robot, &server, offset_us, stamp_jitter(40.0)).unwrap();
 
     let options = ClientServerOptions {
         alignment: ClockAlignment::ServerOffsetUs(offset_us as f64),
@@ -243,11 +258,7 @@ fn a_shared_clock_pair_is_cut_to_its_overlap_and_first_sample_alignment_ignores_
     )
     .unwrap();
     let (client, server) = (dir.path().join("c.csv"), dir.path().join("s.csv"));
-    let options = PaperCsvOptions {
-        server_clock_offset_us: 4_000_000,
-        ..PaperCsvOptions::default()
-    };
-    write_client_server(&pair, &client, &server, &options).unwrap();
+    write_client_server(&pair, &client, &server, 4_000_000).unwrap();
 
     let first = ClientServerOptions {
         alignment: ClockAlignment::FirstSample,
@@ -262,8 +273,8 @@ fn a_shared_clock_pair_is_cut_to_its_overlap_and_first_sample_alignment_ignores_
     // Taken literally as one clock, the server span starts 4 s after the client ends.
     let shared = ClientServerOptions::default();
     assert!(matches!(
-        read_client_server(&client, &server, &shared).unwrap_err(),
-        FormatError::NoOverlap { .. }
+        located(read_client_server(&client, &server, &shared).unwrap_err(), "c.csv"),
+        (Location::File, K::NoOverlap { server: s }) if s == server
     ));
 }
 
@@ -299,62 +310,70 @@ fn malformed_paper_csv_files_name_the_problem() {
     );
     let opts = ClientServerOptions::default();
     let err = |name: &str, text: &str| {
-        read_client_server(write(d, name, text), &good, &opts).unwrap_err()
+        located(
+            read_client_server(write(d, name, text), &good, &opts).unwrap_err(),
+            name,
+        )
     };
 
-    assert!(matches!(err("e.csv", ""), FormatError::Empty { .. }));
+    assert!(matches!(err("e.csv", ""), (Location::File, K::Empty)));
     assert!(matches!(
         err("h.csv", PAPER_HEADER),
-        FormatError::HeaderOnly { .. }
+        (Location::File, K::HeaderOnly)
     ));
     assert!(matches!(
         err(
             "t.csv",
             &format!("{PAPER_HEADER}0,1,2,3,4,5,6,7,8,9,1\n1000,1,2,3")
         ),
-        FormatError::TruncatedRow { line: 3, .. }
+        (
+            Location::Line(3),
+            K::TruncatedRow {
+                found: 4,
+                expected: 11
+            }
+        )
     ));
     assert!(matches!(
         err("w.csv", &format!("{PAPER_HEADER}0,1,2,3,4,5,6,7,8,9\n")),
-        FormatError::WrongColumnCount {
-            line: 2,
-            found: 10,
-            expected: 11,
-            ..
-        }
+        (
+            Location::Line(2),
+            K::WrongColumnCount {
+                found: 10,
+                expected: 11,
+            }
+        )
     ));
     assert!(matches!(
         err(
             "n.csv",
             &format!("{PAPER_HEADER}0,1,2,3,4,5,6,7,8,9,1\n1000,1,2,3,4,?,6,7,8,9,1\n")
         ),
-        FormatError::NonNumeric {
-            line: 3,
-            column: 6,
-            ..
-        }
+        (Location::Cell { line: 3, column: 6 }, K::NonNumeric { name, found }) if name == "V y" && found == "?"
     ));
     assert!(matches!(
         err("few.csv", "t,a,b\n1,2,3\n"),
-        FormatError::ColumnCount {
-            found: 3,
-            expected: 10,
-            ..
-        }
+        (
+            Location::File,
+            K::ColumnCount {
+                found: 3,
+                expected: 10,
+            }
+        )
     ));
     assert!(matches!(
         err(
             "back.csv",
             &format!("{PAPER_HEADER}1000,1,2,3,4,5,6,7,8,9,1\n0,1,2,3,4,5,6,7,8,9,1\n")
         ),
-        FormatError::NonMonotonicTime { line: 3, .. }
+        (Location::Line(3), K::NonMonotonicTime { found, previous }) if found == 0.0 && previous == 1000.0
     ));
     assert!(matches!(
         err(
             "gap.csv",
             &format!("{PAPER_HEADER}0,1,2,3,4,5,6,7,8,9,1\n900000,1,2,3,4,5,6,7,8,9,1\n")
         ),
-        FormatError::Gap { line: 3, .. }
+        (Location::Line(3), K::Gap { found_us, max_us }) if found_us == 900_000.0 && max_us == 100_000.0
     ));
 }
 
@@ -397,40 +416,48 @@ fn malformed_delimited_files_name_the_problem() {
     let d = dir.path();
     let schema = Schema::one_dof(Side::Operator);
     let opts = DelimitedOptions::default();
-    let err =
-        |name: &str, text: &str| read_delimited(write(d, name, text), &schema, &opts).unwrap_err();
-    assert!(matches!(err("e.csv", ""), FormatError::Empty { .. }));
+    let err = |name: &str, text: &str| {
+        located(
+            read_delimited(write(d, name, text), &schema, &opts).unwrap_err(),
+            name,
+        )
+    };
+    assert!(matches!(err("e.csv", ""), (Location::File, K::Empty)));
     assert!(matches!(
         err("h.csv", "p_x,v_x,f_x\n"),
-        FormatError::HeaderOnly { .. }
+        (Location::File, K::HeaderOnly)
     ));
     assert!(matches!(
         err("t.csv", "p_x,v_x,f_x\n1,2,3\n4,5"),
-        FormatError::TruncatedRow { line: 3, .. }
+        (
+            Location::Line(3),
+            K::TruncatedRow {
+                found: 2,
+                expected: 3
+            }
+        )
     ));
     assert!(matches!(
         err("w.csv", "p_x,v_x,f_x\n1,2,3,4\n"),
-        FormatError::WrongColumnCount {
-            line: 2,
-            found: 4,
-            ..
-        }
+        (
+            Location::Line(2),
+            K::WrongColumnCount {
+                found: 4,
+                expected: 3
+            }
+        )
     ));
     assert!(matches!(
         err("n.csv", "p_x,v_x,f_x\n1,2,3\n4,five,6\n"),
-        FormatError::NonNumeric {
-            line: 3,
-            column: 2,
-            ..
-        }
+        (Location::Cell { line: 3, column: 2 }, K::NonNumeric { name, found }) if name == "v_x" && found == "five"
     ));
     assert!(matches!(
         err("m.csv", "p_x,v_x\n1,2\n"),
-        FormatError::MissingColumn { name, .. } if name == "f_x"
+        (Location::File, K::MissingColumn { name }) if name == "f_x"
     ));
     assert!(matches!(
         err("dup.csv", "p_x,v_x,f_x,operator.f_x\n1,2,3,4\n"),
-        FormatError::DuplicateColumn { .. }
+        (Location::File, K::DuplicateColumn { name }) if name == "f_x"
     ));
 }
 
@@ -483,33 +510,34 @@ fn malformed_npy_files_name_the_problem() {
         w.finish().unwrap();
         path
     };
-    let read = |p: &Path| read_npy(p, &schema, 1000.0, 0).unwrap_err();
+    let read = |p: &Path| {
+        let name = p.file_name().unwrap().to_str().unwrap();
+        located(read_npy(p, &schema, 1000.0, 0).unwrap_err(), name)
+    };
 
     assert!(matches!(
         read(&save("cols.npy", &[2, 4], vec![0.0; 8])),
-        FormatError::ColumnCount {
-            found: 4,
-            expected: 3,
-            ..
-        }
+        (
+            Location::File,
+            K::ColumnCount {
+                found: 4,
+                expected: 3,
+            }
+        )
     ));
     assert!(matches!(
         read(&save("zero.npy", &[0, 3], vec![])),
-        FormatError::HeaderOnly { .. }
+        (Location::File, K::HeaderOnly)
     ));
     assert!(matches!(
         read(&save("3d.npy", &[1, 1, 3], vec![0.0; 3])),
-        FormatError::Npy { .. }
+        (Location::File, K::NotAMatrix { shape }) if shape == [1, 1, 3]
     ));
     let mut v = vec![0.0; 6];
     v[4] = f64::INFINITY;
     assert!(matches!(
         read(&save("inf.npy", &[2, 3], v)),
-        FormatError::NonFiniteElement {
-            row: 1,
-            column: 1,
-            ..
-        }
+        (Location::Element { row: 1, column: 1 }, K::NonFiniteElement { found }) if found == f64::INFINITY
     ));
 
     // Cut the data section short: the array must not come back shorter.
@@ -517,10 +545,10 @@ fn malformed_npy_files_name_the_problem() {
     let bytes = std::fs::read(&full).unwrap();
     let cut = d.join("cut.npy");
     std::fs::write(&cut, &bytes[..bytes.len() - 20]).unwrap();
-    assert!(matches!(read(&cut), FormatError::Npy { .. }));
+    assert!(matches!(read(&cut), (Location::File, K::Npy { .. })));
 
     let empty = write(d, "empty.npy", "");
-    assert!(matches!(read(&empty), FormatError::Npy { .. }));
+    assert!(matches!(read(&empty), (Location::File, K::Npy { .. })));
 
     let ints = d.join("int.npy");
     let mut w = npyz::WriteOptions::new()
@@ -531,8 +559,13 @@ fn malformed_npy_files_name_the_problem() {
         .unwrap();
     w.extend([1i32, 2, 3]).unwrap();
     w.finish().unwrap();
-    let e = read(&ints);
+    let e = read_npy(&ints, &schema, 1000.0, 0).unwrap_err();
     assert!(e.to_string().contains("int.npy"), "{e}");
+    let (at, kind) = located(e, "int.npy");
+    assert!(
+        matches!((at, &kind), (Location::File, K::UnsupportedDtype { found }) if found == "'<i4'"),
+        "{kind:?}"
+    );
 }
 
 mod round_trips {

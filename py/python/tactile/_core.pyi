@@ -470,7 +470,7 @@ class TracePair:
     def __len__(self) -> int: ...
     def __repr__(self) -> str: ...
 
-# ---- tactile-signal: simulator ------------------------------------------------------
+# ---- tactile-sim: simulator ---------------------------------------------------------
 
 def tasks() -> list[str]:
     """The seven tasks' kebab-case names, in the paper's order."""
@@ -525,7 +525,7 @@ class Simulation:
 def simulate(task: str, seconds: float, seed: int = 0, config: SimConfig | None = None) -> Simulation:
     """Simulate ``seconds`` of ``task`` at the configured rate, deterministic by seed."""
 
-# ---- tactile-signal: network impairments --------------------------------------------
+# ---- tactile-sim: network impairments -----------------------------------------------
 
 @final
 class Impairment:

@@ -10,9 +10,8 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use clap::Parser;
 use tactile_gatewayd::{Config, PeerOptions, TraceSource, run_peer};
-use tactile_signal::{
-    DelayConfig, Impairment, ImpairmentConfig, JitterConfig, LossConfig, Side, Task,
-};
+use tactile_signal::Side;
+use tactile_sim::{DelayConfig, Impairment, ImpairmentConfig, JitterConfig, LossConfig, Task};
 
 /// Replays one side's trace at its real rate into the gateway through a
 /// network impairment, and records what the gateway forwards of the other side.

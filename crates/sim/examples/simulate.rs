@@ -3,7 +3,7 @@
 //! the paper's Client/Server CSV format, plus the configuration used.
 //!
 //! ```text
-//! cargo run -p tactile-signal --example simulate -- --out DIR [--seconds S] [--seed N] [--config sim.toml]
+//! cargo run -p tactile-sim --example simulate -- --out DIR [--seconds S] [--seed N] [--config sim.toml]
 //! ```
 
 use std::fs;
@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use tactile_signal::{PaperCsvOptions, SimConfig, Task, simulate, write_client_server};
+use tactile_sim::{PaperCsvOptions, SimConfig, Task, simulate, write_jittered_client_server};
 
 /// Simulate the seven teleoperation tasks and write them as Client/Server CSV pairs.
 #[derive(Debug, Parser)]
@@ -55,7 +55,7 @@ fn run(args: Args) -> Result<()> {
     fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let used = toml::to_string(&config).context("serialising the configuration")?;
     let header = format!(
-        "# tactile-signal simulate: seconds = {}, seed = {} (task k uses seed + k), \
+        "# tactile-sim simulate: seconds = {}, seed = {} (task k uses seed + k), \
          server clock offset = {} us, time-stamp jitter = {} us\n",
         args.seconds, args.seed, args.server_clock_offset_us, args.timestamp_jitter_us
     );
@@ -75,7 +75,7 @@ fn run(args: Args) -> Result<()> {
             jitter_sd_us: args.timestamp_jitter_us,
             seed,
         };
-        write_client_server(&sim.pair, &client, &server, &options)
+        write_jittered_client_server(&sim.pair, &client, &server, &options)
             .with_context(|| format!("writing {task}"))?;
         let contact = sim.truth.touch.iter().filter(|t| t.any()).count();
         println!(

@@ -1,6 +1,6 @@
 //! Physical invariants of the bilateral teleoperation simulator.
 
-use tactile_signal::{SimConfig, SimError, Simulation, Task, simulate};
+use tactile_sim::{SimConfig, SimError, Simulation, Task, simulate};
 
 const SECONDS: f64 = 12.0;
 
@@ -279,13 +279,13 @@ fn any_duration_gives_that_many_samples_and_a_prefix_of_longer_runs() {
 #[test]
 fn device_positions_are_quantised_and_inside_the_workspace() {
     let config = SimConfig {
-        device: tactile_signal::DeviceConfig {
+        device: tactile_sim::DeviceConfig {
             // A workspace smaller than the sweeps, so that the stops are hit.
             workspace_half_width_m: 0.025,
             quantum_m: 2.5e-5,
             ..Default::default()
         },
-        environment: tactile_signal::EnvironmentConfig {
+        environment: tactile_sim::EnvironmentConfig {
             floor_z_m: -0.02,
             wall_y_m: 0.02,
             ..Default::default()
@@ -375,7 +375,7 @@ fn bad_parameters_and_durations_are_rejected_by_name() {
         (
             // A wall this stiff needs a far finer step than 10 per sample.
             SimConfig {
-                environment: tactile_signal::EnvironmentConfig {
+                environment: tactile_sim::EnvironmentConfig {
                     stiffness_n_per_m: 1e8,
                     ..base.environment
                 },
@@ -399,7 +399,7 @@ fn bad_parameters_and_durations_are_rejected_by_name() {
         ),
         (
             SimConfig {
-                robot: tactile_signal::RobotConfig {
+                robot: tactile_sim::RobotConfig {
                     mass_kg: 0.0,
                     ..base.robot
                 },
@@ -409,7 +409,7 @@ fn bad_parameters_and_durations_are_rejected_by_name() {
         ),
         (
             SimConfig {
-                hand: tactile_signal::HandConfig {
+                hand: tactile_sim::HandConfig {
                     tremor_max_hz: 600.0,
                     ..base.hand
                 },
@@ -419,7 +419,7 @@ fn bad_parameters_and_durations_are_rejected_by_name() {
         ),
         (
             SimConfig {
-                environment: tactile_signal::EnvironmentConfig {
+                environment: tactile_sim::EnvironmentConfig {
                     wall_y_m: 0.2,
                     ..base.environment
                 },
@@ -429,7 +429,7 @@ fn bad_parameters_and_durations_are_rejected_by_name() {
         ),
         (
             SimConfig {
-                device: tactile_signal::DeviceConfig {
+                device: tactile_sim::DeviceConfig {
                     quantum_m: f64::NAN,
                     ..base.device
                 },
@@ -488,7 +488,7 @@ fn tasks_are_found_by_any_of_their_names() {
 
 mod properties {
     use proptest::prelude::*;
-    use tactile_signal::{SimConfig, Task, simulate};
+    use tactile_sim::{SimConfig, Task, simulate};
 
     fn any_config() -> impl Strategy<Value = SimConfig> {
         (
@@ -558,10 +558,8 @@ mod properties {
 
 #[test]
 fn a_simulated_pair_survives_the_client_server_csv_round_trip() {
-    use tactile_signal::{
-        ClientServerOptions, ClockAlignment, PaperCsvOptions, read_client_server,
-        write_client_server,
-    };
+    use tactile_signal::{ClientServerOptions, ClockAlignment, read_client_server};
+    use tactile_sim::{PaperCsvOptions, write_jittered_client_server};
     let sim = simulate(Task::TappingMaxStiffnessYZ, &SimConfig::default(), 3.0, 11).unwrap();
     let dir = std::env::temp_dir().join(format!("tactile-sim-roundtrip-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -571,7 +569,7 @@ fn a_simulated_pair_survives_the_client_server_csv_round_trip() {
         server_clock_offset_us: offset_us,
         ..PaperCsvOptions::default()
     };
-    write_client_server(&sim.pair, &client, &server, &written).unwrap();
+    write_jittered_client_server(&sim.pair, &client, &server, &written).unwrap();
     let read = read_client_server(
         &client,
         &server,

@@ -1,8 +1,4 @@
-#![doc = include_str!("model.md")]
-
-mod config;
-mod operator;
-mod plant;
+//! The closed loop: both sides sampled, the physics stepped between samples.
 
 use std::collections::VecDeque;
 
@@ -11,146 +7,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-pub use config::{
-    DeviceConfig, EnvironmentConfig, HandConfig, RobotConfig, SensorConfig, SimConfig,
-};
-pub use plant::Touch;
+use tactile_signal::{Schema, Side, Trace, TracePair};
 
-use crate::schema::{Schema, Side};
-use crate::trace::{Trace, TraceError, TracePair};
-use operator::Tremor;
-use plant::{Environment, Hand, Robot, Vec3, norm};
-
-/// The seven tasks of the paper's data set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Task {
-    /// Pressing against the wall (normal `y`) while sweeping along it.
-    DragMaxStiffnessY,
-    /// Quick free-air sweeps in the horizontal plane.
-    HorizontalMovementFast,
-    /// Slow free-air sweeps in the horizontal plane.
-    HorizontalMovementSlow,
-    /// Quick descents onto the floor (normal `z`), held briefly.
-    TapAndHoldMaxStiffnessZFast,
-    /// Slow descents onto the floor, held for seconds.
-    TapAndHoldMaxStiffnessZSlow,
-    /// Taps alternating between the wall and the floor.
-    TappingMaxStiffnessYZ,
-    /// Repeated taps on the floor.
-    TappingMaxStiffnessZ,
-}
-
-impl Task {
-    /// All seven, in the paper's order.
-    pub const ALL: [Task; 7] = [
-        Task::DragMaxStiffnessY,
-        Task::HorizontalMovementFast,
-        Task::HorizontalMovementSlow,
-        Task::TapAndHoldMaxStiffnessZFast,
-        Task::TapAndHoldMaxStiffnessZSlow,
-        Task::TappingMaxStiffnessYZ,
-        Task::TappingMaxStiffnessZ,
-    ];
-
-    /// The paper's name, e.g. "Drag Max Stiffness Y".
-    pub fn title(self) -> &'static str {
-        match self {
-            Task::DragMaxStiffnessY => "Drag Max Stiffness Y",
-            Task::HorizontalMovementFast => "Horizontal Movement Fast",
-            Task::HorizontalMovementSlow => "Horizontal Movement Slow",
-            Task::TapAndHoldMaxStiffnessZFast => "Tap and Hold Max Stiffness Z Fast",
-            Task::TapAndHoldMaxStiffnessZSlow => "Tap and Hold Max Stiffness Z Slow",
-            Task::TappingMaxStiffnessYZ => "Tapping Max Stiffness Y-Z",
-            Task::TappingMaxStiffnessZ => "Tapping Max Stiffness Z",
-        }
-    }
-
-    /// The archive's folder name, e.g. "DragMaxStiffnessY".
-    pub fn folder(self) -> &'static str {
-        match self {
-            Task::DragMaxStiffnessY => "DragMaxStiffnessY",
-            Task::HorizontalMovementFast => "HorizontalMovementFast",
-            Task::HorizontalMovementSlow => "HorizontalMovementSlow",
-            Task::TapAndHoldMaxStiffnessZFast => "TapAndHoldMaxStiffnessZFast",
-            Task::TapAndHoldMaxStiffnessZSlow => "TapAndHoldMaxStiffnessZSlow",
-            Task::TappingMaxStiffnessYZ => "TappingMaxStiffnessY-Z",
-            Task::TappingMaxStiffnessZ => "TappingMaxStiffnessZ",
-        }
-    }
-
-    /// Looks a task up by its title, folder name or kebab-case name
-    /// (case-insensitive, ignoring spaces, `-` and `_`).
-    pub fn from_name(name: &str) -> Option<Task> {
-        let squash = |s: &str| {
-            s.chars()
-                .filter(|c| !matches!(c, ' ' | '-' | '_'))
-                .flat_map(char::to_lowercase)
-                .collect::<String>()
-        };
-        let wanted = squash(name);
-        Task::ALL.into_iter().find(|t| squash(t.folder()) == wanted)
-    }
-}
-
-impl std::fmt::Display for Task {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.title())
-    }
-}
-
-/// Why a simulation could not run.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum SimError {
-    /// A parameter is outside its domain; `field` is its dotted TOML path.
-    #[error("simulator parameter `{field}` = {value} is invalid: {reason}")]
-    InvalidParameter {
-        /// Dotted path, e.g. `robot.kp-n-per-m`.
-        field: &'static str,
-        /// The offending value.
-        value: f64,
-        /// What the domain is.
-        reason: &'static str,
-    },
-    /// The requested duration is not a finite positive number of seconds.
-    #[error("simulation duration must be finite and positive, got {seconds} s")]
-    InvalidDuration {
-        /// The requested duration.
-        seconds: f64,
-    },
-    /// The TOML text does not describe a simulator configuration.
-    #[error("invalid simulator configuration in {origin}")]
-    Toml {
-        /// Where the text came from (a path, or `<string>`).
-        origin: String,
-        /// The parser's diagnostic, with line and column.
-        #[source]
-        source: toml::de::Error,
-    },
-    /// A configuration file cannot be read.
-    #[error("cannot read simulator configuration {path}")]
-    Io {
-        /// The file.
-        path: std::path::PathBuf,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The output could not be assembled into a trace pair.
-    #[error("assembling the simulated traces")]
-    Trace(#[from] TraceError),
-    /// The closed loop diverged (the robot left the workspace by more than a
-    /// metre or a state became non-finite): the gains, delay and stiffness
-    /// chosen make the teleoperator unstable.
-    #[error("the {task} loop went unstable at t = {time_s:.3} s (try a smaller delay or gain)")]
-    Unstable {
-        /// The task being simulated.
-        task: Task,
-        /// When it was detected.
-        time_s: f64,
-    },
-}
+use crate::config::SimConfig;
+use crate::operator::{self, Tremor};
+use crate::plant::{Environment, Hand, Robot, Touch, Vec3, norm};
+use crate::{SimError, Task};
 
 /// What the sensors do not show: the intended trajectory and the true
 /// contact, per sample.

@@ -5,9 +5,9 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::Task;
-use super::config::SimConfig;
-use super::plant::Vec3;
+use crate::Task;
+use crate::config::SimConfig;
+use crate::plant::Vec3;
 
 /// The normalised minimum-jerk profile `s(τ) = 10τ³ − 15τ⁴ + 6τ⁵` and its
 /// derivative `s'(τ) = 30τ²(1 − τ)²`, for `τ ∈ [0, 1]`.

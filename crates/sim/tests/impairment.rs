@@ -7,7 +7,7 @@
 //! for a fresh seed a one-in-a-million event.
 
 use proptest::prelude::*;
-use tactile_signal::{
+use tactile_sim::{
     Impairment, ImpairmentConfig, ImpairmentError, JitterConfig, LossConfig, Schedule, Timeliness,
 };
 
@@ -202,7 +202,7 @@ fn normal_jitter_delay_quantiles_match_the_configuration() {
     let (base, sigma) = (10.0, 1.0);
     let n = 200_000;
     let config = ImpairmentConfig {
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: base,
             jitter: JitterConfig::Normal { std_ms: sigma },
         },
@@ -228,7 +228,7 @@ fn normal_jitter_is_truncated_at_zero_by_resampling_not_clipping() {
     let (base, sigma) = (0.5, 1.0);
     let n = 200_000;
     let config = ImpairmentConfig {
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: base,
             jitter: JitterConfig::Normal { std_ms: sigma },
         },
@@ -252,7 +252,7 @@ fn pareto_jitter_delay_quantiles_match_the_configuration() {
     let (base, scale, shape) = (2.0, 0.5, 2.5);
     let n = 200_000;
     let config = ImpairmentConfig {
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: base,
             jitter: JitterConfig::Pareto {
                 scale_ms: scale,
@@ -283,7 +283,7 @@ fn jitter_alone_reorders_neighbours_at_the_predicted_rate() {
     // P = 1 - Φ(T / (σ√2)) = 1 - Φ(1/√2) with T = σ = 1 ms.
     let expected = 1.0 - 0.760_249_938_963_195_4;
     let config = ImpairmentConfig {
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: 20.0,
             jitter: JitterConfig::Normal { std_ms: 1.0 },
         },
@@ -304,7 +304,7 @@ fn jitter_alone_reorders_neighbours_at_the_predicted_rate() {
     assert!(s.reordered_fraction() > 0.0);
 
     let constant = ImpairmentConfig {
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: 20.0,
             jitter: JitterConfig::None,
         },
@@ -318,11 +318,11 @@ fn held_back_samples_arrive_after_their_successors() {
     let p = 0.02;
     let n = 200_000;
     let config = ImpairmentConfig {
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: 5.0,
             jitter: JitterConfig::None,
         },
-        reorder: tactile_signal::ReorderConfig {
+        reorder: tactile_sim::ReorderConfig {
             probability: p,
             extra_delay_ms: 2.5,
         },
@@ -357,11 +357,11 @@ fn duplicates_come_only_from_delivered_samples_at_the_configured_rate() {
     let n = 200_000;
     let config = ImpairmentConfig {
         loss: LossConfig::Bernoulli { probability: h },
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: 3.0,
             jitter: JitterConfig::Normal { std_ms: 0.5 },
         },
-        duplicate: tactile_signal::DuplicateConfig { probability: p },
+        duplicate: tactile_sim::DuplicateConfig { probability: p },
         ..Default::default()
     };
     let s = schedule(config, n, 23);
@@ -393,7 +393,7 @@ fn duplicates_come_only_from_delivered_samples_at_the_configured_rate() {
 fn samples_are_classified_against_the_deadline() {
     let config = ImpairmentConfig {
         loss: LossConfig::Bernoulli { probability: 0.2 },
-        delay: tactile_signal::DelayConfig {
+        delay: tactile_sim::DelayConfig {
             base_ms: 5.0,
             jitter: JitterConfig::None,
         },
@@ -497,7 +497,7 @@ fn bad_configurations_name_the_offending_field() {
         ),
         (
             ImpairmentConfig {
-                delay: tactile_signal::DelayConfig {
+                delay: tactile_sim::DelayConfig {
                     base_ms: -1.0,
                     jitter: JitterConfig::None,
                 },
@@ -507,7 +507,7 @@ fn bad_configurations_name_the_offending_field() {
         ),
         (
             ImpairmentConfig {
-                delay: tactile_signal::DelayConfig {
+                delay: tactile_sim::DelayConfig {
                     base_ms: 1.0,
                     jitter: JitterConfig::Pareto {
                         scale_ms: 1.0,
@@ -520,7 +520,7 @@ fn bad_configurations_name_the_offending_field() {
         ),
         (
             ImpairmentConfig {
-                reorder: tactile_signal::ReorderConfig {
+                reorder: tactile_sim::ReorderConfig {
                     probability: 0.1,
                     extra_delay_ms: 0.0,
                 },
@@ -589,12 +589,12 @@ fn any_config() -> impl Strategy<Value = ImpairmentConfig> {
         .prop_map(
             |(loss, base_ms, jitter, reorder, extra, dup)| ImpairmentConfig {
                 loss,
-                delay: tactile_signal::DelayConfig { base_ms, jitter },
-                reorder: tactile_signal::ReorderConfig {
+                delay: tactile_sim::DelayConfig { base_ms, jitter },
+                reorder: tactile_sim::ReorderConfig {
                     probability: reorder,
                     extra_delay_ms: extra,
                 },
-                duplicate: tactile_signal::DuplicateConfig { probability: dup },
+                duplicate: tactile_sim::DuplicateConfig { probability: dup },
             },
         )
 }

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::SimError;
+use crate::SimError;
 
 /// Everything the simulator needs besides the task, duration and seed.
 /// Every section and field has a default grounded in a Novint Falcon held by a

@@ -1,7 +1,7 @@
 //! The physical parts: the stiff environment the robot touches, the robot
 //! under PD control, and the operator's hand on the haptic device.
 
-use super::config::{EnvironmentConfig, HandConfig, RobotConfig};
+use crate::config::{EnvironmentConfig, HandConfig, RobotConfig};
 
 /// A 3-vector, SI units.
 pub(crate) type Vec3 = [f64; 3];

@@ -1,0 +1,18 @@
+//! Trace files: the importers and exporters, one module per format, and the
+//! one error they all return.
+
+mod client_server;
+mod delimited;
+mod error;
+mod iotactilesim;
+mod npy;
+mod table;
+
+pub use client_server::{
+    ClientServerOptions, ClockAlignment, read_client_server, write_client_server, write_paper_csv,
+};
+pub use delimited::{DelimitedOptions, TimeUnit, read_delimited, write_delimited};
+pub use error::{FormatError, FormatErrorKind, Location};
+pub use iotactilesim::read_iotactilesim;
+pub use npy::{read_npy, write_npy};
+pub use table::Delimiter;

@@ -1,0 +1,169 @@
+//! Reading a recording back, including one cut short by a crash.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::{
+    EVENTS_TOPIC, JSON_ENCODING, RecordingError, SAMPLE_ENCODING, STATS_TOPIC, SampleTopic,
+};
+use crate::schema::Schema;
+use crate::trace::Trace;
+use crate::wire::Sample;
+
+/// One message of a recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recorded<T> {
+    /// The gateway's clock when recorded, ns.
+    pub log_time_ns: u64,
+    /// The producer's time (the sample's `source_time_ns`), ns.
+    pub publish_time_ns: u64,
+    /// The message.
+    pub value: T,
+}
+
+/// Everything [`read_recording`] found in a file.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Recording {
+    /// Samples per topic, in file order, indexed as [`Recording::samples`].
+    pub sample_topics: [Vec<Recorded<Sample>>; 4],
+    /// `/events`, in file order.
+    pub events: Vec<Recorded<serde_json::Value>>,
+    /// `/stats`, in file order.
+    pub stats: Vec<Recorded<serde_json::Value>>,
+    /// Topics present that are not part of the layout, with message counts.
+    pub other_topics: BTreeMap<String, usize>,
+    /// False when the file ends without its footer (the recorder did not
+    /// finish, e.g. a crash): everything up to the last complete chunk is here.
+    pub complete: bool,
+}
+
+impl Recording {
+    /// The samples of one topic.
+    pub fn samples(&self, topic: SampleTopic) -> &[Recorded<Sample>] {
+        &self.sample_topics[topic.index()]
+    }
+
+    /// The values of one topic as a uniform trace. Sequence numbers must be
+    /// consecutive (true of the `/out` topics, one sample per tick); `t0_ns`
+    /// is the first sample's `source_time_ns`.
+    pub fn trace(
+        &self,
+        topic: SampleTopic,
+        schema: &Schema,
+        rate_hz: f64,
+    ) -> Result<Trace, RecordingError> {
+        let samples = self.samples(topic);
+        let mut data = Vec::with_capacity(samples.len() * schema.len());
+        for (index, recorded) in samples.iter().enumerate() {
+            let s = &recorded.value;
+            if let Err(reject) = s.validate(schema) {
+                return Err(RecordingError::InvalidSample {
+                    topic: topic.topic(),
+                    index,
+                    reject,
+                });
+            }
+            if index > 0 && s.sequence != samples[index - 1].value.sequence.wrapping_add(1) {
+                return Err(RecordingError::SequenceGap {
+                    topic: topic.topic(),
+                    index,
+                    expected: samples[index - 1].value.sequence.wrapping_add(1),
+                    found: s.sequence,
+                });
+            }
+            data.extend_from_slice(s.values());
+        }
+        let t0_ns = samples.first().map_or(0, |s| s.value.source_time_ns as i64);
+        Ok(Trace::new(schema.clone(), rate_hz, t0_ns, data)?)
+    }
+}
+
+/// Reads a recording written by [`Recorder`] (or any MCAP file using the
+/// layout). A file cut short by a crash reads up to its last complete chunk,
+/// with `complete = false`; a file with its footer must read without error.
+pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingError> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mcap_err = |source| RecordingError::Mcap {
+        path: Some(path.to_owned()),
+        source,
+    };
+    let ends_with_magic = bytes.len() >= 2 * mcap::MAGIC.len() && bytes.ends_with(mcap::MAGIC);
+    let options = if ends_with_magic {
+        Default::default()
+    } else {
+        mcap::read::Options::IgnoreEndMagic.into()
+    };
+    let stream = mcap::MessageStream::new_with_options(&bytes, options).map_err(mcap_err)?;
+    let mut recording = Recording {
+        complete: ends_with_magic,
+        ..Recording::default()
+    };
+    for message in stream {
+        let message = match message {
+            Ok(m) => m,
+            Err(_) if !ends_with_magic => break,
+            Err(e) => return Err(mcap_err(e)),
+        };
+        let topic = message.channel.topic.as_str();
+        let encoding = message.channel.message_encoding.as_str();
+        if let Some(sample_topic) = SampleTopic::from_topic(topic) {
+            if encoding != SAMPLE_ENCODING {
+                return Err(RecordingError::WrongEncoding {
+                    path: path.to_owned(),
+                    topic: sample_topic.topic(),
+                    found: encoding.to_owned(),
+                });
+            }
+            let list = &mut recording.sample_topics[sample_topic.index()];
+            let value = Sample::from_le_bytes(&message.data).map_err(|source| {
+                RecordingError::BadSample {
+                    path: path.to_owned(),
+                    topic: sample_topic.topic(),
+                    index: list.len(),
+                    source,
+                }
+            })?;
+            list.push(Recorded {
+                log_time_ns: message.log_time,
+                publish_time_ns: message.publish_time,
+                value,
+            });
+        } else if topic == EVENTS_TOPIC || topic == STATS_TOPIC {
+            let static_topic = if topic == EVENTS_TOPIC {
+                EVENTS_TOPIC
+            } else {
+                STATS_TOPIC
+            };
+            if encoding != JSON_ENCODING {
+                return Err(RecordingError::WrongEncoding {
+                    path: path.to_owned(),
+                    topic: static_topic,
+                    found: encoding.to_owned(),
+                });
+            }
+            let list = if topic == EVENTS_TOPIC {
+                &mut recording.events
+            } else {
+                &mut recording.stats
+            };
+            let value =
+                serde_json::from_slice(&message.data).map_err(|source| RecordingError::Json {
+                    topic: static_topic,
+                    index: list.len(),
+                    source,
+                })?;
+            list.push(Recorded {
+                log_time_ns: message.log_time,
+                publish_time_ns: message.publish_time,
+                value,
+            });
+        } else {
+            *recording.other_topics.entry(topic.to_owned()).or_default() += 1;
+        }
+    }
+    Ok(recording)
+}
