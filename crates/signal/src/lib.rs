@@ -140,4 +140,3 @@ pub use wire::{
     MAX_CHANNELS, PredictorId, Reject, RejectReason, SAMPLE_LAYOUT, SAMPLE_SIZE, SAMPLE_TYPE_NAME,
     Sample, SampleFlags, WIRE_VERSION, WireError,
 };
-

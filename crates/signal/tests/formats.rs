@@ -171,7 +171,10 @@ fn malformed_iotactilesim_files_name_the_problem() {
     ));
 
     assert!(matches!(
-        located(read_iotactilesim(d.join("absent.txt")).unwrap_err(), "absent.txt"),
+        located(
+            read_iotactilesim(d.join("absent.txt")).unwrap_err(),
+            "absent.txt"
+        ),
         (Location::File, K::Io(_))
     ));
 }

@@ -110,7 +110,11 @@ fn jittered_files_read_back_onto_the_client_grid() {
     let back = read_client_server(&client, &server, &read).unwrap();
     // The overlap loses at most the first and last sample to the jitter.
     assert!((back.len() as i64 - 3_000).abs() <= 2, "{}", back.len());
-    assert!(back.operator.t0_ns.abs() <= 450_000, "{}", back.operator.t0_ns);
+    assert!(
+        back.operator.t0_ns.abs() <= 450_000,
+        "{}",
+        back.operator.t0_ns
+    );
 }
 
 #[test]

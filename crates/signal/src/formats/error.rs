@@ -234,7 +234,10 @@ impl fmt::Display for FormatErrorKind {
                 write!(f, "column `{name}` appears more than once in the header")
             }
             K::IrregularTime { found, expected } => {
-                write!(f, "time step {found} differs from the first step {expected}")
+                write!(
+                    f,
+                    "time step {found} differs from the first step {expected}"
+                )
             }
             K::NonMonotonicTime { found, previous } => write!(
                 f,

@@ -83,4 +83,3 @@ impl SampleTopic {
         self as usize
     }
 }
-

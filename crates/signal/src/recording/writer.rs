@@ -6,8 +6,8 @@ use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use super::{
-    EVENTS_TOPIC, JSON_ENCODING, RecordingError, SAMPLE_ENCODING, SAMPLE_SCHEMA_ENCODING, STATS_TOPIC,
-    SampleTopic,
+    EVENTS_TOPIC, JSON_ENCODING, RecordingError, SAMPLE_ENCODING, SAMPLE_SCHEMA_ENCODING,
+    STATS_TOPIC, SampleTopic,
 };
 use crate::wire::{SAMPLE_LAYOUT, SAMPLE_SIZE, SAMPLE_TYPE_NAME, Sample};
 

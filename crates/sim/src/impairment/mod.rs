@@ -7,7 +7,9 @@ mod link;
 mod model;
 mod schedule;
 
-pub use config::{DelayConfig, DuplicateConfig, ImpairmentConfig, JitterConfig, LossConfig, ReorderConfig};
+pub use config::{
+    DelayConfig, DuplicateConfig, ImpairmentConfig, JitterConfig, LossConfig, ReorderConfig,
+};
 pub use error::ImpairmentError;
 pub use link::{Fate, Link, Timeliness};
 pub use model::Impairment;
