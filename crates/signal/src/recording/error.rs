@@ -32,7 +32,7 @@ pub enum RecordingError {
         /// The encoding found.
         found: String,
     },
-    /// A sample message is not [`SAMPLE_SIZE`] bytes.
+    /// A sample message is not [`SAMPLE_SIZE`](crate::SAMPLE_SIZE) bytes.
     #[error("{}: {topic} message {index}: {source}", path.display())]
     BadSample {
         /// The file.

@@ -13,10 +13,10 @@ pub use writer::{Recorder, RecorderOptions, RecordingCompression};
 
 use crate::schema::Side;
 
-/// Message encoding of the sample topics: the raw little-endian [`Sample`] bytes.
+/// Message encoding of the sample topics: the raw little-endian [`Sample`](crate::Sample) bytes.
 pub const SAMPLE_ENCODING: &str = "tactile.sample.v1";
-/// Encoding of the schema record that describes the [`Sample`] layout; its
-/// data is [`SAMPLE_LAYOUT`] as UTF-8 text.
+/// Encoding of the schema record that describes the [`Sample`](crate::Sample) layout; its
+/// data is [`SAMPLE_LAYOUT`](crate::SAMPLE_LAYOUT) as UTF-8 text.
 pub const SAMPLE_SCHEMA_ENCODING: &str = "tactile.layout.v1";
 /// Topic of gateway events (JSON objects).
 pub const EVENTS_TOPIC: &str = "/events";

@@ -78,7 +78,7 @@ impl Recording {
     }
 }
 
-/// Reads a recording written by [`Recorder`] (or any MCAP file using the
+/// Reads a recording written by [`Recorder`](super::Recorder) (or any MCAP file using the
 /// layout). A file cut short by a crash reads up to its last complete chunk,
 /// with `complete = false`; a file with its footer must read without error.
 pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingError> {
