@@ -73,7 +73,7 @@ fn config(prefix: &str, wait: &str) -> Config {
 /// A side's `[*.predictor]` table body, by side name.
 type PredictorTable = dyn Fn(&str) -> String;
 
-const LINEAR: &str = r#"fallbacks = ["linear"]"#;
+const LINEAR: &str = "kind = \"chain\"\nmembers = [{ kind = \"linear\" }]";
 
 /// The shipped ResNet bundle of `side` in front of linear extrapolation, as
 /// in edge.toml.
@@ -81,7 +81,7 @@ fn bundle_predictor(side: &str) -> String {
     let dir =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../models/{side}-resnet"));
     format!(
-        "bundle = {:?}\nrequire-bundle = true\n{LINEAR}",
+        "kind = \"chain\"\nmembers = [{{ kind = \"onnx\", bundle = {:?} }}, {{ kind = \"linear\" }}]",
         dir.display().to_string()
     )
 }
@@ -426,9 +426,9 @@ fn missed_deadline(_c: &mut Criterion) {
             d.substitution_delay_p50_ns as f64 / 1e3,
             d.substitution_delay_p99_ns as f64 / 1e3,
             d.substitution_delay_max_ns as f64 / 1e3,
-            d.substituted,
+            d.counters.substituted,
             d.predictor,
-            d.predictor_errors
+            d.counters.predictor_errors
         );
     }
 }

@@ -17,7 +17,7 @@ use tactile_signal::{Sample, Side};
 use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
 use crate::metrics::{PrometheusEndpoint, StatsMessage, StatsSnapshot};
 use crate::predictors::{BuildError, build};
-use crate::record::{RecordError, Recording, SampleTopic};
+use crate::record::{RecordError, SampleTopic, SessionRecorder};
 use tactile_predictor::Predictor;
 
 /// Failures of the gateway, each naming the resource involved.
@@ -136,7 +136,7 @@ struct State {
     node: Node<ipc::Service>,
     directions: [Direction; 2],
     stats_publisher: Publisher<ipc::Service, StatsMessage, ()>,
-    recording: Option<Recording>,
+    recording: Option<SessionRecorder>,
     prometheus: Option<PrometheusEndpoint>,
     start_ns: u64,
     wall_offset_ns: i128,
@@ -154,10 +154,7 @@ impl std::fmt::Debug for Gateway {
 }
 
 fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], BuildError> {
-    Ok([
-        build(&config.operator.predictor, &config.operator.params.schema)?,
-        build(&config.robot.predictor, &config.robot.params.schema)?,
-    ])
+    Ok([build(&config.operator)?, build(&config.robot)?])
 }
 
 impl Gateway {
@@ -191,7 +188,7 @@ impl Gateway {
                 message: format!("{e:?}"),
             })?;
         let recording = match &config.recording {
-            Some(r) => Some(Recording::start(r, "gatewayd")?),
+            Some(r) => Some(SessionRecorder::start(r, "gatewayd")?),
             None => None,
         };
         let prometheus = match config.metrics.prometheus {
@@ -201,14 +198,6 @@ impl Gateway {
             ),
             None => None,
         };
-        for (side, dir) in [
-            (Side::Operator, &config.operator),
-            (Side::Robot, &config.robot),
-        ] {
-            if let Some(missing) = &dir.predictor.missing_bundle {
-                tracing::warn!(side = side.name(), bundle = %missing.display(), "model bundle not found; using the fallbacks");
-            }
-        }
         let start_ns = monotonic_ns();
         let wall_offset_ns = i128::from(wall_ns()) - i128::from(monotonic_ns());
         Ok(Gateway {
@@ -274,7 +263,7 @@ impl Gateway {
         let now = monotonic_ns();
         let stats = state.publish_stats(now)?;
         drop(ports);
-        let records_dropped = state.recording.as_ref().map_or(0, Recording::dropped);
+        let records_dropped = state.recording.as_ref().map_or(0, SessionRecorder::dropped);
         let recordings = match state.recording.take() {
             Some(r) => r.finish()?,
             None => Vec::new(),
@@ -310,9 +299,9 @@ impl State {
             };
             let now = monotonic_ns();
             let (dir, mut sink) = self.sink(ports, index);
-            let before = dir.metrics().forwarded;
+            let before = dir.metrics().counters.forwarded;
             dir.on_sample(now, &sample, &mut sink);
-            if dir.metrics().forwarded > before {
+            if dir.metrics().counters.forwarded > before {
                 dir.record_forward_ns(monotonic_ns().saturating_sub(now));
             }
         }
@@ -361,8 +350,8 @@ impl State {
 
     /// Event mode, woken `lead` ahead: busy-waits (still taking samples)
     /// until the next deadline passes, unless an arrival moves it further
-    /// than `lead` away. The event wake-up costs tens of µs on these VMs
-    /// (~35 µs per hop measured); spinning the last `lead` µs instead makes a
+    /// than `lead` away. An event wake-up costs tens of µs
+    /// (docs/performance.md); spinning the last `lead` µs instead makes a
     /// miss cost what it costs in spin mode, for at most `lead` of CPU per
     /// deadline that comes that close.
     fn spin_to_deadline(&mut self, ports: &[Port; 2], lead: u64) -> Result<(), GatewayError> {
@@ -561,7 +550,7 @@ impl Housekeeping {
 
 struct Sink<'a> {
     tx: &'a SampleSender,
-    recording: Option<&'a Recording>,
+    recording: Option<&'a SessionRecorder>,
     side: Side,
     wall_offset_ns: i128,
     publish_errors: &'a mut u64,

@@ -27,7 +27,9 @@
 //! driven deterministically:
 //!
 //! ```
-//! use tactile_gatewayd::{Direction, DirectionEvent, DirectionParams, DirectionSink};
+//! use tactile_gatewayd::{
+//!     Direction, DirectionEvent, DirectionParams, DirectionSink, SafetyParams, StreamParams,
+//! };
 //! use tactile_predictor::ZeroOrderHold;
 //! use tactile_signal::{Sample, SampleFlags, Schema, Side};
 //!
@@ -44,11 +46,17 @@
 //! let schema = Schema::paper_default(Side::Operator);
 //! let n = schema.len();
 //! let params = DirectionParams {
-//!     period_ns: 1_000_000, slack_ns: 500_000, stream_timeout_ns: 100_000_000,
-//!     reorder_capacity: 8, score_window: 64, forward_late: false, predict_ahead: true, resync_gap: 1000,
-//!     anchor_window: 1000, max_predictions: 50, variance_limit: 1.0, force_ramp_ns: 50_000_000,
-//!     output_limit: schema.channels.iter().map(|c| c.limit).collect(),
-//!     accuracy_range: vec![1.0; n], schema,
+//!     stream: StreamParams {
+//!         period_ns: 1_000_000, slack_ns: 500_000, stream_timeout_ns: 100_000_000,
+//!         reorder_capacity: 8, score_window: 64, forward_late: false, predict_ahead: true,
+//!         resync_gap: 1000, anchor_window: 1000,
+//!     },
+//!     safety: SafetyParams {
+//!         max_predictions: 50, variance_limit: 1.0, force_ramp_ns: 50_000_000,
+//!         output_limit: schema.channels.iter().map(|c| c.limit).collect(),
+//!     },
+//!     accuracy_range: vec![1.0; n],
+//!     schema,
 //! };
 //! let mut dir = Direction::new(params, Box::new(ZeroOrderHold::new(n, 32)?));
 //! let mut out = Out::default();
@@ -64,14 +72,21 @@
 //! ```
 //!
 //! The binary `gatewayd` wires two directions to iceoryx2 ([`Gateway`]),
-//! records every session to MCAP ([`Recording`]), publishes statistics on an
-//! iceoryx2 service and as Prometheus text ([`StatsSnapshot`]); the binary
+//! records every session to MCAP ([`SessionRecorder`]), publishes its
+//! counters ([`DirectionCounters`]) and latencies on an iceoryx2 service and
+//! as Prometheus text ([`StatsSnapshot`]); the binary
 //! `peer` plays the operator or the robot ([`run_peer`]).
 
 #![deny(missing_docs)]
+// Only the clock module speaks to the kernel directly (clock_gettime and a
+// timerfd, which no maintained crate offers as an iceoryx2 WaitSet source);
+// everything else stays safe Rust.
+#![deny(unsafe_code)]
 
+#[allow(unsafe_code)]
 mod clock;
 mod config;
+mod counters;
 mod direction;
 mod gateway;
 mod ipc;
@@ -83,19 +98,21 @@ mod score;
 
 pub use clock::{DeadlineTimer, monotonic_ns, wall_ns};
 pub use config::{
-    Config, ConfigError, DemoConfig, DirectionConfig, MetricsConfig, PredictorChoice,
-    PredictorPlan, RecordingConfig, Services, WaitStrategy,
+    Config, ConfigError, DemoConfig, DirectionConfig, MetricsConfig, RecordingConfig, Services,
+    WaitStrategy,
 };
+pub use counters::{DirectionCounters, REJECT_REASONS};
 pub use direction::{
-    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, SafetyReason,
+    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, SafetyParams,
+    SafetyReason, StreamParams,
 };
 pub use gateway::{Control, ExitReason, Gateway, GatewayError, Summary};
 pub use ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
 pub use metrics::{
-    ChannelStats, DirectionStats, DirectionStatsWire, PrometheusEndpoint, StatsMessage,
+    ChannelAccuracy, DirectionStats, DirectionStatsWire, PrometheusEndpoint, StatsMessage,
     StatsSnapshot,
 };
 pub use peer::{PeerError, PeerOptions, PeerReport, TraceSource, run_peer};
 pub use predictors::{BuildError, build};
-pub use record::{RecordError, Recording, SampleTopic};
+pub use record::{RecordError, SampleTopic, SessionRecorder};
 pub use score::{ChannelScore, OnlineScore};

@@ -4,6 +4,8 @@
 //! failure (iceoryx2, recording, predictors, a demo peer failed); 2 invalid
 //! command line or configuration.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitCode};
 use std::time::{Duration, Instant};
@@ -23,7 +25,7 @@ struct Cli {
     /// The gateway configuration (see the commented edge.toml).
     #[arg(long, value_name = "FILE")]
     config: PathBuf,
-    /// Validate the configuration, print the resolved plan and exit.
+    /// Validate the configuration, build the predictors, print a summary and exit.
     #[arg(long)]
     check_config: bool,
     /// Also spawn simulated operator and robot peers (the demo), stop after
@@ -66,8 +68,7 @@ fn main() -> ExitCode {
         }
     };
     if cli.check_config {
-        print_plan(&config);
-        return ExitCode::SUCCESS;
+        return check_config(&config);
     }
     match run(&cli, &config) {
         Ok(()) => ExitCode::SUCCESS,
@@ -78,41 +79,26 @@ fn main() -> ExitCode {
     }
 }
 
-fn print_plan(config: &Config) {
-    println!("config {} is valid", config.source.display());
-    println!(
-        "  node {} | wait {:?} (deadline lead {} us)",
-        config.node_name,
-        config.wait,
-        config.deadline_lead_ns / 1000
-    );
-    for (name, d) in [
-        ("operator -> robot", &config.operator),
-        ("robot -> operator", &config.robot),
-    ] {
-        println!(
-            "  {name}: period {} us, slack {} us, predictors {:?}, safety after {} predictions or variance > {}",
-            d.params.period_ns / 1000,
-            d.params.slack_ns / 1000,
-            d.predictor.chain,
-            d.params.max_predictions,
-            d.params.variance_limit,
-        );
-        if let Some(m) = &d.predictor.missing_bundle {
-            println!(
-                "    bundle {} not present: the fallbacks will be used",
-                m.display()
-            );
+/// Prints the configuration for people and builds both predictors as a
+/// start would (bundles loaded and their golden outputs replayed); a
+/// predictor that cannot be built makes the configuration invalid.
+fn check_config(config: &Config) -> ExitCode {
+    let mut leads = Vec::new();
+    for (_, direction) in config.directions() {
+        match tactile_gatewayd::build(direction) {
+            Ok(predictor) => leads.push(predictor.id().label()),
+            Err(e) => {
+                eprintln!("gatewayd: config {}: {e}", config.source.display());
+                return ExitCode::from(EXIT_CONFIG);
+            }
         }
     }
-    match &config.recording {
-        Some(r) => println!("  recording to {}", r.directory.display()),
-        None => println!("  recording off"),
-    }
-    match config.metrics.prometheus {
-        Some(a) => println!("  prometheus on http://{a}/metrics"),
-        None => println!("  prometheus off"),
-    }
+    print!("{}", config.summary());
+    println!(
+        "predictors built: operator -> robot starts with {}, robot -> operator with {}",
+        leads[0], leads[1]
+    );
+    ExitCode::SUCCESS
 }
 
 fn run(cli: &Cli, config: &Config) -> Result<()> {
@@ -164,7 +150,8 @@ fn run_demo(
         peer.display()
     );
     let d = &config.demo;
-    let samples = (duration.as_secs_f64() * 1e9 / config.operator.params.period_ns as f64) as u64;
+    let samples =
+        (duration.as_secs_f64() * 1e9 / config.operator.params.stream.period_ns as f64) as u64;
     let mut peers = Peers(Vec::new());
     for (side, seed) in [("operator", d.seed), ("robot", d.seed + 1)] {
         let child = Command::new(&peer)

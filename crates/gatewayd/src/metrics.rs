@@ -1,3 +1,8 @@
+//! Snapshots of the directions' metrics and the three ways they leave the
+//! gateway: the iceoryx2 stats message, the JSON snapshot (recorded on
+//! `/stats`) and the Prometheus text. The counters are one struct,
+//! [`DirectionCounters`], in all three.
+
 use std::fmt::Write as _;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener};
@@ -8,38 +13,21 @@ use std::time::Duration;
 use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::counters::DirectionCounters;
 use crate::direction::Direction;
-use tactile_signal::{MAX_CHANNELS, RejectReason};
+use tactile_signal::MAX_CHANNELS;
 
-/// Counters of one direction as published on the stats service.
+/// One direction as published on the stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.DirectionStats.v1")]
+#[type_name("tactile.DirectionStats.v2")]
 pub struct DirectionStatsWire {
     /// Side code of the stream.
     pub side: u32,
     /// 1 while a stream is tracked.
     pub active: u32,
-    /// See [`DirectionStats`].
-    pub received: u64,
-    /// See [`DirectionStats`].
-    pub on_time: u64,
-    /// See [`DirectionStats`].
-    pub late: u64,
-    /// See [`DirectionStats`].
-    pub late_scored: u64,
-    /// See [`DirectionStats`].
-    pub lost: u64,
-    /// See [`DirectionStats`].
-    pub substituted: u64,
-    /// See [`DirectionStats`].
-    pub held: u64,
-    /// See [`DirectionStats`].
-    pub forwarded: u64,
-    /// See [`DirectionStats`].
-    pub duplicates: u64,
-    /// Malformed by reason code.
-    pub malformed: [u64; 8],
+    /// The direction's counters.
+    pub counters: DirectionCounters,
     /// See [`DirectionStats`].
     pub residence_p50_ns: u64,
     /// See [`DirectionStats`].
@@ -63,7 +51,7 @@ pub struct DirectionStatsWire {
 /// The message of the iceoryx2 stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.GatewayStats.v1")]
+#[type_name("tactile.GatewayStats.v2")]
 pub struct StatsMessage {
     /// Nanoseconds since the gateway started.
     pub uptime_ns: u64,
@@ -71,9 +59,9 @@ pub struct StatsMessage {
     pub directions: [DirectionStatsWire; 2],
 }
 
-/// Scores of one channel.
+/// The online accuracy of one channel's substitutes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ChannelStats {
+pub struct ChannelAccuracy {
     /// Channel name.
     pub name: String,
     /// Scored substitutions.
@@ -101,32 +89,11 @@ pub struct DirectionStats {
     pub active: bool,
     /// The leading predictor.
     pub predictor: String,
-    /// Samples received (valid or not).
-    pub received: u64,
-    /// Valid samples before their deadline.
-    pub on_time: u64,
-    /// Valid samples after their deadline.
-    pub late: u64,
-    /// Late samples whose substitute was scored.
-    pub late_scored: u64,
-    /// Substitutes whose truth never arrived.
+    /// The counters (flattened into the JSON object).
+    #[serde(flatten)]
+    pub counters: DirectionCounters,
+    /// Substitutes whose truth has not arrived ([`DirectionCounters::lost`]).
     pub lost: u64,
-    /// Substitutes published.
-    pub substituted: u64,
-    /// Of those, by the safety hold.
-    pub held: u64,
-    /// Real samples published.
-    pub forwarded: u64,
-    /// Duplicates dropped.
-    pub duplicates: u64,
-    /// Outputs clamped.
-    pub clamped: u64,
-    /// Failed predictor calls.
-    pub predictor_errors: u64,
-    /// Sessions started.
-    pub sessions: u64,
-    /// Malformed samples by reason label.
-    pub malformed: Vec<(String, u64)>,
     /// Real sample residence in the gateway, p50, ns.
     pub residence_p50_ns: u64,
     /// Real sample residence, p99, ns.
@@ -146,7 +113,7 @@ pub struct DirectionStats {
     /// Mean online `acc_range` over scored channels.
     pub mean_acc_range: Option<f64>,
     /// Per-channel scores.
-    pub channels: Vec<ChannelStats>,
+    pub channels: Vec<ChannelAccuracy>,
 }
 
 /// A snapshot of the whole gateway.
@@ -168,7 +135,7 @@ impl DirectionStats {
             .channels()
             .iter()
             .zip(&schema.channels)
-            .map(|(s, c)| ChannelStats {
+            .map(|(s, c)| ChannelAccuracy {
                 name: c.name.clone(),
                 scored: s.count,
                 acc_range: s.acc_range(),
@@ -183,23 +150,8 @@ impl DirectionStats {
             side: d.side().name().to_owned(),
             active: d.is_active(),
             predictor: d.predictor_id().label().to_owned(),
-            received: m.received,
-            on_time: m.on_time,
-            late: m.late,
-            late_scored: m.late_scored,
-            lost: m.lost(),
-            substituted: m.substituted,
-            held: m.held,
-            forwarded: m.forwarded,
-            duplicates: m.duplicates,
-            clamped: m.clamped,
-            predictor_errors: m.predictor_errors,
-            sessions: m.sessions,
-            malformed: RejectReason::LABELS
-                .iter()
-                .enumerate()
-                .map(|(i, label)| ((*label).to_owned(), m.malformed[i]))
-                .collect(),
+            counters: m.counters,
+            lost: m.counters.lost(),
             residence_p50_ns: m.residence_ns.value_at_quantile(0.5),
             residence_p99_ns: m.residence_ns.value_at_quantile(0.99),
             residence_max_ns: m.residence_ns.max(),
@@ -213,25 +165,11 @@ impl DirectionStats {
         }
     }
 
-    /// Malformed samples, all reasons.
-    pub fn malformed_total(&self) -> u64 {
-        self.malformed.iter().map(|(_, n)| n).sum()
-    }
-
     fn wire(&self, d: &Direction) -> DirectionStatsWire {
         let mut w = DirectionStatsWire {
             side: u32::from(d.side().as_u8()),
             active: u32::from(self.active),
-            received: self.received,
-            on_time: self.on_time,
-            late: self.late,
-            late_scored: self.late_scored,
-            lost: self.lost,
-            substituted: self.substituted,
-            held: self.held,
-            forwarded: self.forwarded,
-            duplicates: self.duplicates,
-            malformed: d.metrics().malformed,
+            counters: self.counters,
             residence_p50_ns: self.residence_p50_ns,
             residence_p99_ns: self.residence_p99_ns,
             substitution_delay_p50_ns: self.substitution_delay_p50_ns,
@@ -253,20 +191,21 @@ impl DirectionStats {
     /// The one-line log summary.
     pub fn summary_line(&self) -> String {
         let pct = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{:.1}%", 100.0 * v));
+        let c = &self.counters;
         format!(
             "{side}: rx {rx} on-time {ot} late {late} substituted {sub} (held {held}) lost {lost} dup {dup} malformed {mal} \
              | acc_range {acc} ({scored} scored) | forward p50 {fp50:.1}us p99 {fp99:.1}us | reorder wait p99 {rp99:.1}us | substitution p50 {sp50:.1}us p99 {sp99:.1}us | {pred}",
             side = self.side,
-            rx = self.received,
-            ot = self.on_time,
-            late = self.late,
-            sub = self.substituted,
-            held = self.held,
+            rx = c.received,
+            ot = c.on_time,
+            late = c.late,
+            sub = c.substituted,
+            held = c.held,
             lost = self.lost,
-            dup = self.duplicates,
-            mal = self.malformed_total(),
+            dup = c.duplicates,
+            mal = c.malformed_total(),
             acc = pct(self.mean_acc_range),
-            scored = self.late_scored,
+            scored = c.late_scored,
             fp50 = self.forward_p50_ns as f64 / 1e3,
             fp99 = self.forward_p99_ns as f64 / 1e3,
             sp50 = self.substitution_delay_p50_ns as f64 / 1e3,
@@ -297,65 +236,41 @@ impl StatsSnapshot {
         }
     }
 
-    /// Prometheus text exposition format, version 0.0.4.
+    /// Prometheus text exposition format, version 0.0.4: every counter of
+    /// [`DirectionCounters`] as `tactile_<name>_total{side}`, the malformed
+    /// counters by reason, the latency quantiles and the online scores.
     pub fn prometheus(&self) -> String {
         let mut out = String::new();
-        let counters: [Counter; 11] = [
-            ("received", "Samples received, valid or not", |d| d.received),
-            (
-                "on_time",
-                "Valid samples that arrived before their deadline",
-                |d| d.on_time,
-            ),
-            (
-                "late",
-                "Valid samples that arrived after their deadline",
-                |d| d.late,
-            ),
-            (
-                "late_scored",
-                "Late samples whose substitute was scored",
-                |d| d.late_scored,
-            ),
-            ("lost", "Substitutes whose true sample never arrived", |d| {
-                d.lost
-            }),
-            ("substituted", "Substituted samples published", |d| {
-                d.substituted
-            }),
-            ("held", "Substitutes produced by the safety hold", |d| {
-                d.held
-            }),
-            ("forwarded", "Real samples published", |d| d.forwarded),
-            ("duplicates", "Duplicate samples dropped", |d| d.duplicates),
-            (
-                "clamped",
-                "Output values clamped to the configured limit",
-                |d| d.clamped,
-            ),
-            ("predictor_errors", "Failed predictor calls", |d| {
-                d.predictor_errors
-            }),
-        ];
-        for (name, help, get) in counters {
-            let _ = writeln!(out, "# HELP tactile_{name}_total {help}.");
-            let _ = writeln!(out, "# TYPE tactile_{name}_total counter");
-            for d in &self.directions {
+        let scalars: Vec<Vec<u64>> = self
+            .directions
+            .iter()
+            .map(|d| d.counters.scalars().collect())
+            .collect();
+        for (i, (name, help)) in DirectionCounters::SCALARS.iter().enumerate() {
+            counter_header(&mut out, name, help);
+            for (d, values) in self.directions.iter().zip(&scalars) {
                 let _ = writeln!(
                     out,
                     "tactile_{name}_total{{side=\"{}\"}} {}",
-                    d.side,
-                    get(d)
+                    d.side, values[i]
                 );
             }
         }
-        let _ = writeln!(
-            out,
-            "# HELP tactile_malformed_total Malformed samples rejected, by reason."
+        counter_header(
+            &mut out,
+            "lost",
+            "Substitutes whose true sample has not arrived.",
         );
-        let _ = writeln!(out, "# TYPE tactile_malformed_total counter");
         for d in &self.directions {
-            for (reason, n) in &d.malformed {
+            let _ = writeln!(out, "tactile_lost_total{{side=\"{}\"}} {}", d.side, d.lost);
+        }
+        counter_header(
+            &mut out,
+            "malformed",
+            "Malformed samples rejected, by reason.",
+        );
+        for d in &self.directions {
+            for (reason, n) in d.counters.malformed_by_reason() {
                 let _ = writeln!(
                     out,
                     "tactile_malformed_total{{side=\"{}\",reason=\"{reason}\"}} {n}",
@@ -399,35 +314,26 @@ impl StatsSnapshot {
                 );
             }
         }
-        let _ = writeln!(
-            out,
-            "# HELP tactile_online_acc_range Online acc_range of scored substitutions."
-        );
-        let _ = writeln!(out, "# TYPE tactile_online_acc_range gauge");
-        for d in &self.directions {
-            for c in &d.channels {
-                if let Some(v) = c.acc_range {
-                    let _ = writeln!(
-                        out,
-                        "tactile_online_acc_range{{side=\"{}\",channel=\"{}\"}} {v}",
-                        d.side, c.name
-                    );
-                }
-            }
-        }
-        let _ = writeln!(
-            out,
-            "# HELP tactile_online_rmse Online RMSE of scored substitutions."
-        );
-        let _ = writeln!(out, "# TYPE tactile_online_rmse gauge");
-        for d in &self.directions {
-            for c in &d.channels {
-                if let Some(v) = c.rmse {
-                    let _ = writeln!(
-                        out,
-                        "tactile_online_rmse{{side=\"{}\",channel=\"{}\"}} {v}",
-                        d.side, c.name
-                    );
+        let scores: [Score; 2] = [
+            (
+                "acc_range",
+                "Online acc_range of scored substitutions",
+                |c| c.acc_range,
+            ),
+            ("rmse", "Online RMSE of scored substitutions", |c| c.rmse),
+        ];
+        for (name, help, get) in scores {
+            let _ = writeln!(out, "# HELP tactile_online_{name} {help}.");
+            let _ = writeln!(out, "# TYPE tactile_online_{name} gauge");
+            for d in &self.directions {
+                for c in &d.channels {
+                    if let Some(v) = get(c) {
+                        let _ = writeln!(
+                            out,
+                            "tactile_online_{name}{{side=\"{}\",channel=\"{}\"}} {v}",
+                            d.side, c.name
+                        );
+                    }
                 }
             }
         }
@@ -435,13 +341,22 @@ impl StatsSnapshot {
     }
 }
 
-/// A counter: name, help, reader.
-type Counter = (&'static str, &'static str, fn(&DirectionStats) -> u64);
+fn counter_header(out: &mut String, name: &str, help: &str) {
+    let _ = writeln!(out, "# HELP tactile_{name}_total {help}");
+    let _ = writeln!(out, "# TYPE tactile_{name}_total counter");
+}
+
 /// A p50/p99 gauge pair: name, help, reader.
 type Gauge = (
     &'static str,
     &'static str,
     fn(&DirectionStats) -> (u64, u64),
+);
+/// A per-channel score gauge: name, help, reader.
+type Score = (
+    &'static str,
+    &'static str,
+    fn(&ChannelAccuracy) -> Option<f64>,
 );
 
 /// Serves the latest Prometheus text on a loopback address.

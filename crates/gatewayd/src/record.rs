@@ -48,16 +48,16 @@ enum Record {
 /// bounded queue; when the queue is full the record is dropped and counted
 /// rather than stall the stream.
 #[derive(Debug)]
-pub struct Recording {
+pub struct SessionRecorder {
     tx: Option<SyncSender<Record>>,
     dropped: Arc<AtomicU64>,
     thread: Option<std::thread::JoinHandle<Result<Vec<PathBuf>, RecordError>>>,
 }
 
-impl Recording {
+impl SessionRecorder {
     /// Starts recording into `config.directory`; files are named
     /// `<prefix>-<unix seconds>-<part>.mcap`.
-    pub fn start(config: &RecordingConfig, prefix: &str) -> Result<Recording, RecordError> {
+    pub fn start(config: &RecordingConfig, prefix: &str) -> Result<SessionRecorder, RecordError> {
         let stamp = crate::clock::wall_ns() / 1_000_000_000;
         // The layout, chunking, crash-safe flushing and rotation are the
         // signal crate's; this type only moves the writing off the loop.
@@ -82,7 +82,7 @@ impl Recording {
                 path: config.directory.clone(),
                 source,
             })?;
-        Ok(Recording {
+        Ok(SessionRecorder {
             tx: Some(tx),
             dropped: Arc::new(AtomicU64::new(0)),
             thread: Some(thread),
@@ -139,7 +139,7 @@ impl Recording {
     }
 }
 
-impl Drop for Recording {
+impl Drop for SessionRecorder {
     fn drop(&mut self) {
         self.tx = None;
         if let Some(t) = self.thread.take() {

@@ -72,15 +72,15 @@ fn malformed_samples_are_rejected_counted_and_never_forwarded() {
     let messages = read_mcap(&recording[0], false);
     let stats = last_stats(&messages);
     let operator_stats = &stats.directions[0];
-    let non_finite = operator_stats
-        .malformed
-        .iter()
-        .find(|(l, _)| l == "non_finite")
-        .map(|(_, n)| *n);
-    assert_eq!(non_finite, Some(expected), "{:?}", operator_stats.malformed);
-    assert_eq!(operator_stats.malformed_total(), expected);
+    let counters = &operator_stats.counters;
+    let non_finite = counters
+        .malformed_by_reason()
+        .find(|(l, _)| *l == "non_finite")
+        .map(|(_, n)| n);
+    assert_eq!(non_finite, Some(expected), "{:?}", counters.malformed);
+    assert_eq!(counters.malformed_total(), expected);
     // The robot's stream was clean.
-    assert_eq!(stats.directions[1].malformed_total(), 0);
+    assert_eq!(stats.directions[1].counters.malformed_total(), 0);
 }
 
 #[test]
@@ -151,7 +151,12 @@ fn online_accuracy_equals_an_offline_computation_over_the_recording() {
             side.name(),
             scored.len()
         );
-        assert_eq!(d.late_scored, scored.len() as u64, "{}", side.name());
+        assert_eq!(
+            d.counters.late_scored,
+            scored.len() as u64,
+            "{}",
+            side.name()
+        );
         for c in 0..n {
             let ch = &d.channels[c];
             assert_eq!(ch.scored, scored.len() as u64);
@@ -447,11 +452,11 @@ fn bad_configs_fail_with_the_field_named_and_a_nonzero_exit() {
         (
             "required bundle missing",
             good.replacen(
-                "fallbacks = [\"linear\", \"zoh\"]",
-                "bundle = \"no/such/bundle\"\nrequire-bundle = true\nfallbacks = [\"zoh\"]",
+                "members = [{ kind = \"linear\" }, { kind = \"zoh\" }]",
+                "members = [{ kind = \"onnx\", bundle = \"no/such/bundle\" }, { kind = \"zoh\" }]",
                 1,
             ),
-            "operator.predictor.bundle",
+            "operator.predictor.members[0].bundle",
         ),
     ];
     for (what, text, field) in cases {

@@ -11,8 +11,16 @@ use crate::gp::{GpConfig, OnlineGpPredictor, RefitMode};
 use crate::onnx::OnnxPredictor;
 use crate::predict::Predictor;
 
+// Fields of enum variants cannot take their defaults from an `impl Default`.
 fn default_residual_window() -> usize {
     DEFAULT_RESIDUAL_WINDOW
+}
+
+/// No uncertainty gate: the largest finite bound (the gate takes finite
+/// bounds only), so a member falls through only on an infinite or NaN
+/// variance.
+fn no_gate() -> VarianceBound {
+    VarianceBound::Scalar(f64::MAX)
 }
 
 /// A predictor as the gateway's configuration describes it (serde,
@@ -20,13 +28,17 @@ fn default_residual_window() -> usize {
 ///
 /// ```toml
 /// kind = "chain"
-/// variance-bound = 0.01            # or one per channel: [0.01, 0.01, ...]
+/// variance-bound = 0.01            # or one per channel: [0.01, 0.01, ...]; omitted: no gate
 /// members = [
-///   { kind = "onnx", bundle = "models/operator-resnet" },
+///   { kind = "onnx", bundle = "models/operator-resnet", optional = true },
 ///   { kind = "gp", window = 100, refit-every = 10 },
 ///   { kind = "zoh" },
 /// ]
 /// ```
+///
+/// A chain member `{ kind = "onnx", optional = true }` whose bundle
+/// directory has no `bundle.json` is left out of the chain (see
+/// [`PredictorSpec::absent_bundles`]); without `optional` it is an error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(
     tag = "kind",
@@ -54,12 +66,17 @@ pub enum PredictorSpec {
     Onnx {
         /// The bundle directory (relative paths: see [`PredictorSpec::resolve_paths`]).
         bundle: PathBuf,
+        /// In a chain, an absent bundle leaves the member out instead of
+        /// failing the build.
+        #[serde(default)]
+        optional: bool,
     },
     /// [`FallbackChain`] over the members, in order of preference.
     Chain {
         /// The members.
         members: Vec<PredictorSpec>,
-        /// The uncertainty gate.
+        /// The uncertainty gate; omitted, none.
+        #[serde(default = "no_gate")]
         variance_bound: VarianceBound,
     },
 }
@@ -159,7 +176,7 @@ impl PredictorSpec {
     /// configuration file that holds the spec).
     pub fn resolve_paths(&mut self, base: &Path) {
         match self {
-            PredictorSpec::Onnx { bundle } if bundle.is_relative() => {
+            PredictorSpec::Onnx { bundle, .. } if bundle.is_relative() => {
                 *bundle = base.join(&*bundle);
             }
             PredictorSpec::Chain { members, .. } => {
@@ -168,6 +185,44 @@ impl PredictorSpec {
             _ => {}
         }
     }
+
+    /// The optional bundles that are absent (no `bundle.json`), which
+    /// [`build`] leaves out of their chains.
+    pub fn absent_bundles(&self) -> Vec<&Path> {
+        match self {
+            PredictorSpec::Chain { members, .. } => members
+                .iter()
+                .filter(|m| m.is_absent_bundle())
+                .filter_map(|m| match m {
+                    PredictorSpec::Onnx { bundle, .. } => Some(bundle.as_path()),
+                    _ => None,
+                })
+                .chain(members.iter().flat_map(PredictorSpec::absent_bundles))
+                .collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    fn is_absent_bundle(&self) -> bool {
+        matches!(self, PredictorSpec::Onnx { bundle, optional: true } if !bundle.join("bundle.json").is_file())
+    }
+
+    /// Everything [`build`] checks except a present bundle's content: the
+    /// fields, the chains, the gates, the GP's channels, and that a required
+    /// bundle is there. Cheap: no network is loaded and no thread started.
+    pub fn check(&self, schema: &Schema) -> Result<(), PredictError> {
+        build_at(self, schema, "", Load::Check).map(drop)
+    }
+}
+
+/// What [`build_at`] does with the parts that are expensive to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Load {
+    /// Builds everything.
+    All,
+    /// Stands a hold in for present bundles and GPs after checking their
+    /// settings.
+    Check,
 }
 
 /// Prefixes the field a configuration error names with `prefix`.
@@ -188,15 +243,22 @@ fn within(prefix: &str, error: PredictError) -> PredictError {
 /// Builds the predictor `spec` describes for a side with `schema`; errors
 /// name the field (`members[0].bundle`, `variance-bound[3]`, ...).
 pub fn build(spec: &PredictorSpec, schema: &Schema) -> Result<Box<dyn Predictor>, PredictError> {
-    build_at(spec, schema, "")
+    build_at(spec, schema, "", Load::All)
 }
 
 fn build_at(
     spec: &PredictorSpec,
     schema: &Schema,
     prefix: &str,
+    load: Load,
 ) -> Result<Box<dyn Predictor>, PredictError> {
     let channels = schema.len();
+    let stand_in = || -> Result<Box<dyn Predictor>, PredictError> {
+        Ok(Box::new(ZeroOrderHold::new(
+            channels,
+            DEFAULT_RESIDUAL_WINDOW,
+        )?))
+    };
     let built: Result<Box<dyn Predictor>, PredictError> = match spec {
         PredictorSpec::Zoh { residual_window } => {
             ZeroOrderHold::new(channels, *residual_window).map(|p| Box::new(p) as _)
@@ -204,12 +266,16 @@ fn build_at(
         PredictorSpec::Linear { residual_window } => {
             LinearExtrapolation::new(channels, *residual_window).map(|p| Box::new(p) as _)
         }
-        PredictorSpec::Gp(gp) => gp
-            .to_config(schema)
-            .and_then(|config| OnlineGpPredictor::new(channels, config))
-            .map(|p| Box::new(p) as _),
-        PredictorSpec::Onnx { bundle } => {
-            OnnxPredictor::load(bundle, schema).map(|p| Box::new(p) as _)
+        PredictorSpec::Gp(gp) => gp.to_config(schema).and_then(|config| match load {
+            Load::All => OnlineGpPredictor::new(channels, config).map(|p| Box::new(p) as _),
+            Load::Check => stand_in(),
+        }),
+        PredictorSpec::Onnx { bundle, .. } => {
+            if load == Load::Check && bundle.join("bundle.json").is_file() {
+                stand_in()
+            } else {
+                OnnxPredictor::load(bundle, schema).map(|p| Box::new(p) as _)
+            }
         }
         PredictorSpec::Chain {
             members,
@@ -217,7 +283,14 @@ fn build_at(
         } => {
             let mut built = Vec::with_capacity(members.len());
             for (i, member) in members.iter().enumerate() {
-                built.push(build_at(member, schema, &format!("{prefix}members[{i}]."))?);
+                if !member.is_absent_bundle() {
+                    built.push(build_at(
+                        member,
+                        schema,
+                        &format!("{prefix}members[{i}]."),
+                        load,
+                    )?);
+                }
             }
             return FallbackChain::new(built, variance_bound.clone())
                 .map(|p| Box::new(p) as _)
@@ -225,4 +298,81 @@ fn build_at(
         }
     };
     built.map_err(|e| within(prefix, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use tactile_signal::Side;
+
+    use super::*;
+
+    fn parse(text: &str) -> PredictorSpec {
+        toml::from_str(text).expect("spec")
+    }
+
+    const ABSENT_FIRST: &str = r#"
+        kind = "chain"
+        members = [
+            { kind = "onnx", bundle = "/nonexistent/bundle", optional = true },
+            { kind = "linear" },
+            { kind = "zoh" },
+        ]
+    "#;
+
+    #[test]
+    fn an_absent_optional_bundle_is_left_out_of_its_chain() {
+        let spec = parse(ABSENT_FIRST);
+        assert_eq!(spec.absent_bundles(), [Path::new("/nonexistent/bundle")]);
+        let schema = Schema::one_dof(Side::Operator);
+        spec.check(&schema).expect("check");
+        let p = build(&spec, &schema).expect("build");
+        assert_eq!(p.id(), tactile_signal::PredictorId::Linear);
+    }
+
+    #[test]
+    fn an_absent_required_bundle_fails_check_and_build_naming_the_member() {
+        let spec = parse(&ABSENT_FIRST.replace(", optional = true", ""));
+        assert!(spec.absent_bundles().is_empty());
+        let schema = Schema::one_dof(Side::Operator);
+        for result in [spec.check(&schema), build(&spec, &schema).map(drop)] {
+            match result {
+                Err(PredictError::BundleAt { field, .. }) => assert_eq!(field, "members[0].bundle"),
+                other => panic!("expected the bundle named, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn later_members_keep_their_index_when_a_bundle_is_left_out() {
+        let spec = parse(&ABSENT_FIRST.replace(
+            "{ kind = \"linear\" }",
+            "{ kind = \"gp\", input-channels = [\"q\"] }",
+        ));
+        let schema = Schema::one_dof(Side::Operator);
+        match spec.check(&schema) {
+            Err(PredictError::Config { field, .. }) => {
+                assert_eq!(field, "members[1].input-channels[0]");
+            }
+            other => panic!("expected the GP's channel named, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn check_refuses_what_build_refuses_about_the_gate() {
+        let spec = parse("kind = \"chain\"\nvariance-bound = -1.0\nmembers = [{ kind = \"zoh\" }]");
+        let schema = Schema::one_dof(Side::Robot);
+        assert!(matches!(
+            spec.check(&schema),
+            Err(PredictError::Config { ref field, .. }) if field == "variance-bound"
+        ));
+    }
+
+    #[test]
+    fn a_chain_without_a_bound_has_no_gate() {
+        let spec = parse("kind = \"chain\"\nmembers = [{ kind = \"zoh\" }]");
+        assert!(matches!(
+            spec,
+            PredictorSpec::Chain { variance_bound: VarianceBound::Scalar(b), .. } if b == f64::MAX
+        ));
+    }
 }

@@ -3,6 +3,8 @@
 //! Exit codes: 0 done (or interrupted by SIGINT/SIGTERM after writing its
 //! record); 1 runtime failure; 2 invalid command line or configuration.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -175,7 +177,7 @@ fn options(cli: &Cli) -> Result<PeerOptions> {
             .unwrap_or_else(|| format!("tactile-peer-{}", side.name())),
         samples: cli.samples,
         start_sequence: cli.start_sequence,
-        period: Duration::from_nanos(config.direction(side).params.period_ns),
+        period: Duration::from_nanos(config.direction(side).params.stream.period_ns),
         trace,
         impairment,
         impairment_seed: cli.seed,

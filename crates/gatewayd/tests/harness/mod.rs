@@ -58,7 +58,8 @@ stats = "{n}/stats"
 
 [operator]
 [operator.predictor]
-fallbacks = ["linear", "zoh"]
+kind = "chain"
+members = [{{ kind = "linear" }}, {{ kind = "zoh" }}]
 [operator.safety]
 max-predictions = 200
 variance-limit = 1000.0
@@ -67,7 +68,8 @@ force-limit = 20.0
 
 [robot]
 [robot.predictor]
-fallbacks = ["linear", "zoh"]
+kind = "chain"
+members = [{{ kind = "linear" }}, {{ kind = "zoh" }}]
 [robot.safety]
 max-predictions = 200
 variance-limit = 1000.0

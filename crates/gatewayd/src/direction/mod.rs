@@ -1,0 +1,593 @@
+//! One direction of the gateway: sequence tracking, deadlines, substitution,
+//! late-sample scoring, duplicate and reorder handling, and the safety hold.
+
+mod reorder;
+mod safety;
+mod schedule;
+mod score_window;
+#[cfg(test)]
+mod tests;
+
+use hdrhistogram::Histogram;
+
+use tactile_predictor::{PredictError, Predictor};
+use tactile_signal::{ChannelKind, MAX_CHANNELS, PredictorId, Sample, SampleFlags, Schema, Side};
+
+use crate::counters::DirectionCounters;
+use crate::score::OnlineScore;
+use reorder::{Pending, ReorderBuffer};
+use safety::Hold;
+pub use safety::{SafetyParams, SafetyReason};
+use schedule::ArrivalSchedule;
+use score_window::{OutStatus, ScoreWindow};
+
+/// The `[gateway]` settings every stream shares, resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamParams {
+    /// Nominal sample period.
+    pub period_ns: u64,
+    /// Tolerance past the expected arrival before a sample counts as missing.
+    pub slack_ns: u64,
+    /// Silence after which the stream is declared lost and substitution stops.
+    pub stream_timeout_ns: u64,
+    /// Samples held back at most while an earlier one is still awaited.
+    pub reorder_capacity: usize,
+    /// How many recent outputs stay available for scoring late samples.
+    pub score_window: usize,
+    /// Forward late true samples (flagged LATE) in addition to the substitute.
+    pub forward_late: bool,
+    /// Compute the next prediction right after forwarding real samples
+    /// ([`Predictor::prepare`]), so a miss costs a copy; off, the network
+    /// runs at the deadline.
+    pub predict_ahead: bool,
+    /// A sequence jump larger than this starts a new session.
+    pub resync_gap: u64,
+    /// Arrivals per re-estimate of the arrival schedule.
+    pub anchor_window: u64,
+}
+
+/// The parameters of one direction, already validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DirectionParams {
+    /// The side whose samples flow through this direction.
+    pub schema: Schema,
+    /// Deadlines, reordering, scoring.
+    pub stream: StreamParams,
+    /// The safety hold and output limits.
+    pub safety: SafetyParams,
+    /// Scale per channel for `acc_range` (P99 − P1).
+    pub accuracy_range: Vec<f64>,
+}
+
+/// Something the direction reports besides samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DirectionEvent {
+    /// A stream started; `resync` when it replaced a running one.
+    SessionStart {
+        /// First sequence number of the session.
+        sequence: u64,
+        /// Whether a running session was replaced.
+        resync: bool,
+    },
+    /// No sample for the stream timeout: substitution stopped.
+    StreamLost {
+        /// Last sequence published.
+        last_sequence: u64,
+    },
+    /// The safety hold engaged.
+    SafetyEngaged {
+        /// First held sequence.
+        sequence: u64,
+        /// Why.
+        reason: SafetyReason,
+    },
+    /// A real sample ended the safety hold.
+    SafetyReleased {
+        /// The real sample's sequence.
+        sequence: u64,
+    },
+    /// New predictors were swapped in.
+    PredictorReloaded {
+        /// Which predictor now leads.
+        predictor: PredictorId,
+    },
+}
+
+/// Where a direction's results go: the wire, the recording, the log.
+pub trait DirectionSink {
+    /// Publish an output sample.
+    fn publish(&mut self, sample: &Sample);
+    /// Record an input sample as received (valid or not).
+    fn record_input(&mut self, now_ns: u64, sample: &Sample);
+    /// Record an output sample.
+    fn record_output(&mut self, now_ns: u64, sample: &Sample);
+    /// Report an event.
+    fn event(&mut self, now_ns: u64, event: DirectionEvent);
+    /// The time now on the clock of `now_ns`, read after a substitute is
+    /// published, so the substitution delay includes the prediction and the
+    /// publish. `None` (the default, for deterministic drivers) counts the
+    /// delay up to the poll that found the miss.
+    fn clock_ns(&mut self) -> Option<u64> {
+        None
+    }
+}
+
+/// Counters and histograms of one direction.
+#[derive(Debug, Clone)]
+pub struct DirectionMetrics {
+    /// Event counters.
+    pub counters: DirectionCounters,
+    /// Real sample: arrival to publication, ns.
+    pub residence_ns: Histogram<u64>,
+    /// Substitute: deadline to publication, ns.
+    pub substitution_delay_ns: Histogram<u64>,
+    /// In-order real sample: taken from the subscriber to published, ns
+    /// (measured by the gateway around [`Direction::on_sample`]).
+    pub forward_ns: Histogram<u64>,
+}
+
+impl DirectionMetrics {
+    fn new() -> DirectionMetrics {
+        let hist = || Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("static bounds");
+        DirectionMetrics {
+            counters: DirectionCounters::default(),
+            residence_ns: hist(),
+            substitution_delay_ns: hist(),
+            forward_ns: hist(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Session {
+    schedule: ArrivalSchedule,
+    next_out: u64,
+    last_arrival_ns: u64,
+    last_source_ns: u64,
+    last_source_sequence: u64,
+    consecutive_substitutions: u32,
+    hold: Option<Hold>,
+    last_output: [f64; MAX_CHANNELS],
+}
+
+/// One direction of the gateway: sequence tracking, deadlines, substitution,
+/// late-sample scoring, duplicate and reorder handling, and the safety hold.
+///
+/// Outputs leave strictly in sequence order, each sequence number once: a
+/// sample that overtakes an earlier one waits (at most `reorder_capacity`
+/// samples) until the earlier one arrives or its deadline passes. The deadline
+/// of sequence `s` is `anchor + (s − s₀)·period + slack`, where the anchor is
+/// the earliest arrival offset seen over a window of `anchor_window` arrivals,
+/// so jitter only ever adds delay relative to the anchor.
+///
+/// The direction never reads a clock; every call passes `now_ns`, which makes
+/// it deterministic under test.
+pub struct Direction {
+    params: DirectionParams,
+    channels: usize,
+    side: Side,
+    force_channels: Vec<usize>,
+    velocity_channels: Vec<usize>,
+    predictor: Box<dyn Predictor>,
+    session: Option<Session>,
+    pending: ReorderBuffer,
+    outputs: ScoreWindow,
+    metrics: DirectionMetrics,
+    score: OnlineScore,
+    mean: [f64; MAX_CHANNELS],
+    variance: [f64; MAX_CHANNELS],
+}
+
+impl std::fmt::Debug for Direction {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Direction")
+            .field("side", &self.side)
+            .field("predictor", &self.predictor.id())
+            .field("session", &self.session.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Direction {
+    /// A direction for `params.schema.side` that substitutes with `predictor`.
+    pub fn new(params: DirectionParams, predictor: Box<dyn Predictor>) -> Direction {
+        let channels = params.schema.len();
+        let of_kind = |kind| {
+            params
+                .schema
+                .channels
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.kind == kind)
+                .map(|(i, _)| i)
+                .collect::<Vec<_>>()
+        };
+        Direction {
+            channels,
+            side: params.schema.side,
+            force_channels: of_kind(ChannelKind::Force),
+            velocity_channels: of_kind(ChannelKind::Velocity),
+            predictor,
+            session: None,
+            pending: ReorderBuffer::new(params.stream.reorder_capacity),
+            outputs: ScoreWindow::new(params.stream.score_window),
+            metrics: DirectionMetrics::new(),
+            score: OnlineScore::new(&params.accuracy_range),
+            mean: [0.0; MAX_CHANNELS],
+            variance: [0.0; MAX_CHANNELS],
+            params,
+        }
+    }
+
+    /// The side this direction carries.
+    pub fn side(&self) -> Side {
+        self.side
+    }
+
+    /// Counters and histograms.
+    pub fn metrics(&self) -> &DirectionMetrics {
+        &self.metrics
+    }
+
+    /// Online accuracy of the substitutions scored so far.
+    pub fn score(&self) -> &OnlineScore {
+        &self.score
+    }
+
+    /// Records the gateway's measured receive-to-publish time of a sample
+    /// that [`Direction::on_sample`] forwarded at once.
+    pub fn record_forward_ns(&mut self, ns: u64) {
+        self.metrics.forward_ns.saturating_record(ns.max(1));
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &DirectionParams {
+        &self.params
+    }
+
+    /// The predictor currently in use.
+    pub fn predictor_id(&self) -> PredictorId {
+        self.predictor.id()
+    }
+
+    /// Whether a stream is being tracked.
+    pub fn is_active(&self) -> bool {
+        self.session.is_some()
+    }
+
+    /// The next instant at which [`Direction::poll`] has work: the next
+    /// deadline or the stream timeout, whichever comes first.
+    pub fn next_wakeup_ns(&self) -> Option<u64> {
+        let s = self.session.as_ref()?;
+        let deadline = self.deadline_ns(s, s.next_out);
+        let timeout = s
+            .last_arrival_ns
+            .saturating_add(self.params.stream.stream_timeout_ns);
+        Some(deadline.min(timeout))
+    }
+
+    fn deadline_ns(&self, s: &Session, sequence: u64) -> u64 {
+        let stream = &self.params.stream;
+        s.schedule
+            .deadline_ns(sequence, stream.period_ns, stream.slack_ns)
+    }
+
+    /// Swaps in a new predictor, replaying the recent outputs as its history
+    /// so the stream continues without a cold start.
+    pub fn replace_predictor(
+        &mut self,
+        mut predictor: Box<dyn Predictor>,
+        now_ns: u64,
+        sink: &mut impl DirectionSink,
+    ) {
+        predictor.reset();
+        if let Some(s) = &self.session {
+            for rec in self.outputs.recent(s.schedule.start_sequence(), s.next_out) {
+                let _ = predictor.observe(rec.sequence, &rec.values[..self.channels]);
+            }
+        }
+        self.predictor = predictor;
+        sink.event(
+            now_ns,
+            DirectionEvent::PredictorReloaded {
+                predictor: self.predictor.id(),
+            },
+        );
+    }
+
+    /// Handles one received sample. A sample still queued when its deadline
+    /// passed is accepted if its substitute has not been published yet, so
+    /// drain the subscriber before calling [`Direction::poll`].
+    pub fn on_sample(&mut self, now_ns: u64, sample: &Sample, sink: &mut impl DirectionSink) {
+        self.metrics.counters.received += 1;
+        sink.record_input(now_ns, sample);
+        if let Err(reject) = sample.validate(&self.params.schema) {
+            self.metrics.counters.count_malformed(reject.reason);
+            return;
+        }
+        let seq = sample.sequence;
+        let stream = &self.params.stream;
+        let restart = match &self.session {
+            None => Some(false),
+            Some(s) => schedule::is_resync(s.next_out, seq, stream.resync_gap).then_some(true),
+        };
+        if let Some(resync) = restart {
+            self.start_session(now_ns, seq, resync, sink);
+        }
+        let stream = &self.params.stream;
+        let Some(s) = self.session.as_mut() else {
+            return;
+        };
+        s.last_arrival_ns = now_ns;
+        s.schedule
+            .observe(seq, now_ns, stream.period_ns, stream.anchor_window);
+
+        if seq < s.next_out {
+            self.on_behind(now_ns, sample, sink);
+            return;
+        }
+        if self.pending.holds(seq) {
+            self.metrics.counters.duplicates += 1;
+            return;
+        }
+        self.metrics.counters.on_time += 1;
+        // A sample too far ahead for the reorder buffer forces the earlier
+        // gaps to be substituted now rather than overwrite held samples.
+        let cap = self.pending.capacity();
+        while let Some(s) = &self.session
+            && seq >= s.next_out + cap
+        {
+            let next = s.next_out;
+            self.substitute(now_ns, next, sink);
+        }
+        self.pending.insert(Pending {
+            sample: *sample,
+            arrived_ns: now_ns,
+        });
+        self.release(now_ns, sink);
+    }
+
+    /// Resolves every deadline that has passed by `now_ns` and detects a lost
+    /// stream.
+    pub fn poll(&mut self, now_ns: u64, sink: &mut impl DirectionSink) {
+        loop {
+            let Some(s) = &self.session else { return };
+            if now_ns.saturating_sub(s.last_arrival_ns) > self.params.stream.stream_timeout_ns {
+                let last_sequence = s.next_out.saturating_sub(1);
+                self.session = None;
+                self.pending.clear();
+                sink.event(now_ns, DirectionEvent::StreamLost { last_sequence });
+                return;
+            }
+            let next = s.next_out;
+            let deadline = self.deadline_ns(s, next);
+            if now_ns < deadline {
+                return;
+            }
+            self.substitute(now_ns, next, sink);
+            let published_ns = sink.clock_ns().unwrap_or(now_ns);
+            self.metrics
+                .substitution_delay_ns
+                .saturating_record(published_ns.saturating_sub(deadline).max(1));
+            self.release(now_ns, sink);
+        }
+    }
+
+    fn start_session(
+        &mut self,
+        now_ns: u64,
+        seq: u64,
+        resync: bool,
+        sink: &mut impl DirectionSink,
+    ) {
+        self.predictor.reset();
+        self.pending.clear();
+        self.outputs.clear();
+        self.session = Some(Session {
+            schedule: ArrivalSchedule::start(seq, now_ns),
+            next_out: seq,
+            last_arrival_ns: now_ns,
+            last_source_ns: 0,
+            last_source_sequence: seq,
+            consecutive_substitutions: 0,
+            hold: None,
+            last_output: [0.0; MAX_CHANNELS],
+        });
+        self.metrics.counters.sessions += 1;
+        sink.event(
+            now_ns,
+            DirectionEvent::SessionStart {
+                sequence: seq,
+                resync,
+            },
+        );
+    }
+
+    fn on_behind(&mut self, now_ns: u64, sample: &Sample, sink: &mut impl DirectionSink) {
+        let seq = sample.sequence;
+        let counters = &mut self.metrics.counters;
+        let Some(rec) = self.outputs.get_mut(seq) else {
+            // Older than the scoring window (or before the session): late but unscorable.
+            counters.late += 1;
+            return;
+        };
+        match rec.status {
+            OutStatus::Real | OutStatus::Corrected | OutStatus::Empty => {
+                counters.duplicates += 1;
+            }
+            OutStatus::Substituted => {
+                counters.late += 1;
+                counters.late_scored += 1;
+                rec.status = OutStatus::Corrected;
+                let (values, variance) = (rec.values, rec.variance);
+                self.score.score(&values, &variance, sample.values());
+                if self.predictor.correct(seq, sample.values()).is_err() {
+                    counters.predictor_errors += 1;
+                }
+                if self.params.stream.predict_ahead {
+                    // The correction invalidated the forecast computed
+                    // ahead (a window network re-runs on the corrected
+                    // history); recompute it now, in the slack, rather than
+                    // at the next miss, which would otherwise pay for it.
+                    let _ = self.predictor.prepare();
+                }
+                if self.params.stream.forward_late {
+                    let mut out = *sample;
+                    out.flags = SampleFlags::REAL.bits() | SampleFlags::LATE.bits();
+                    out.predictor = PredictorId::None as u8;
+                    out.variance = [0.0; MAX_CHANNELS];
+                    counters.clamped += self.params.safety.clamp(&mut out.values);
+                    sink.publish(&out);
+                    sink.record_output(now_ns, &out);
+                }
+            }
+        }
+    }
+
+    fn release(&mut self, now_ns: u64, sink: &mut impl DirectionSink) {
+        let mut forwarded = false;
+        while let Some(s) = &self.session
+            && let Some(p) = self.pending.take(s.next_out)
+        {
+            self.forward(now_ns, &p, sink);
+            forwarded = true;
+        }
+        if forwarded && self.params.stream.predict_ahead {
+            // In the slack before the next deadline, compute the prediction
+            // a miss would publish, so that the miss costs a copy. A failure
+            // here resurfaces (and is counted) at the miss itself.
+            let _ = self.predictor.prepare();
+        }
+    }
+
+    fn forward(&mut self, now_ns: u64, p: &Pending, sink: &mut impl DirectionSink) {
+        let seq = p.sample.sequence;
+        let mut out = p.sample;
+        out.flags = SampleFlags::REAL.bits();
+        out.predictor = PredictorId::None as u8;
+        out.variance = [0.0; MAX_CHANNELS];
+        out.values[self.channels..].fill(0.0);
+        self.metrics.counters.clamped += self.params.safety.clamp(&mut out.values);
+        let s = self
+            .session
+            .as_mut()
+            .expect("forward runs inside a session");
+        if s.hold.take().is_some() {
+            sink.event(now_ns, DirectionEvent::SafetyReleased { sequence: seq });
+        }
+        s.consecutive_substitutions = 0;
+        s.last_source_ns = out.source_time_ns;
+        s.last_source_sequence = seq;
+        s.last_output = out.values;
+        s.next_out = seq + 1;
+        sink.publish(&out);
+        // After publishing: the predictor's update is off the forwarding path.
+        self.observe_real(seq, p.sample.values());
+        sink.record_output(now_ns, &out);
+        self.metrics.counters.forwarded += 1;
+        self.metrics
+            .residence_ns
+            .saturating_record(now_ns.saturating_sub(p.arrived_ns).max(1));
+        self.outputs.store(seq, OutStatus::Real, &out);
+    }
+
+    /// Feeds a forwarded real sample to the predictor. A predictor whose
+    /// history fell out of step with the stream (a prediction it could not
+    /// make leaves a hole) restarts from this sample rather than refusing
+    /// every later one.
+    fn observe_real(&mut self, seq: u64, values: &[f64]) {
+        let counters = &mut self.metrics.counters;
+        match self.predictor.observe(seq, values) {
+            Ok(()) => {}
+            Err(PredictError::SequenceGap { .. } | PredictError::StaleSequence { .. }) => {
+                counters.predictor_errors += 1;
+                self.predictor.reset();
+                if self.predictor.observe(seq, values).is_err() {
+                    counters.predictor_errors += 1;
+                }
+            }
+            Err(_) => counters.predictor_errors += 1,
+        }
+    }
+
+    fn substitute(&mut self, now_ns: u64, seq: u64, sink: &mut impl DirectionSink) {
+        let n = self.channels;
+        let predicted = self
+            .predictor
+            .predict_next(seq, &mut self.mean[..n], &mut self.variance[..n])
+            .is_ok();
+        let source = self.predictor.id();
+        let counters = &mut self.metrics.counters;
+        let (stream, safety) = (&self.params.stream, &self.params.safety);
+        let s = self
+            .session
+            .as_mut()
+            .expect("substitute runs inside a session");
+        s.consecutive_substitutions = s.consecutive_substitutions.saturating_add(1);
+        if !predicted {
+            counters.predictor_errors += 1;
+        }
+        let trip = safety.trip(predicted, s.consecutive_substitutions, &self.variance[..n]);
+        if let (Some(reason), None) = (trip, &s.hold) {
+            s.hold = Some(Hold {
+                start_sequence: seq,
+                values: s.last_output,
+            });
+            sink.event(
+                now_ns,
+                DirectionEvent::SafetyEngaged {
+                    sequence: seq,
+                    reason,
+                },
+            );
+        }
+
+        let source_ns = schedule::substitute_source_ns(
+            s.last_source_ns,
+            s.last_source_sequence,
+            seq,
+            stream.period_ns,
+        );
+        let mut out = if let Some(hold) = &s.hold {
+            let (values, decayed) = hold.output(
+                seq,
+                stream.period_ns,
+                safety.force_ramp_ns,
+                &self.velocity_channels,
+                &self.force_channels,
+            );
+            let mut out = Sample::predicted(
+                self.side,
+                seq,
+                source_ns,
+                PredictorId::Hold,
+                &values[..n],
+                &[0.0; MAX_CHANNELS][..n],
+            )
+            .expect("a direction's channels fit the wire (checked by the config)");
+            out.flags |= SampleFlags::HELD.bits();
+            if decayed {
+                out.flags |= SampleFlags::DECAYED.bits();
+            }
+            counters.held += 1;
+            out
+        } else {
+            Sample::predicted(
+                self.side,
+                seq,
+                source_ns,
+                source,
+                &self.mean[..n],
+                &self.variance[..n],
+            )
+            .expect("a direction's channels fit the wire (checked by the config)")
+        };
+        counters.clamped += safety.clamp(&mut out.values);
+        s.last_output = out.values;
+        s.next_out = seq + 1;
+        sink.publish(&out);
+        sink.record_output(now_ns, &out);
+        counters.substituted += 1;
+        self.outputs.store(seq, OutStatus::Substituted, &out);
+    }
+}
