@@ -373,10 +373,20 @@ fn the_recording_of_a_killed_gateway_is_readable_up_to_about_a_second_before_the
         "operator",
         &refs(&peer_args(600_000, 1, &["--wait-for-peers-s", "60"])),
     );
-    gw.wait_for_log(&scene, "stream started side=\"operator\"");
-    // Two periodic summaries: the stream has run for about two seconds.
-    gw.wait_for_log(&scene, "robot: rx");
-    while gw.log_text().matches("operator: rx").count() < 2 {
+    let started = "stream started side=\"operator\"";
+    gw.wait_for_log(&scene, started);
+    // Two periodic summaries after the stream started: it has run for about
+    // two seconds (the peers may take longer than that to start).
+    let summaries_since_start = |log: &str| {
+        log.find(started)
+            .map_or(0, |at| log[at..].matches("operator: rx").count())
+    };
+    while summaries_since_start(&gw.log_text()) < 2 {
+        assert!(
+            !scene.remaining().is_zero(),
+            "watchdog: no two summaries\n{}",
+            gw.log_text()
+        );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     gw.signal(libc::SIGKILL);
