@@ -16,7 +16,7 @@ use tactile_signal::{Sample, Side};
 
 use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
 use crate::metrics::{PrometheusEndpoint, StatsMessage, StatsSnapshot};
-use crate::predictors::{BuildError, build};
+use crate::predictors::{ChainError, build};
 use crate::record::{RecordError, SampleTopic, SessionRecorder};
 use tactile_predictor::Predictor;
 
@@ -32,7 +32,7 @@ pub enum GatewayError {
     Record(#[from] RecordError),
     /// A predictor could not be built.
     #[error(transparent)]
-    Build(#[from] BuildError),
+    Build(#[from] ChainError),
     /// The Prometheus endpoint could not bind.
     #[error("cannot serve Prometheus metrics on {addr}: {source}")]
     Metrics {
@@ -153,7 +153,7 @@ impl std::fmt::Debug for Gateway {
     }
 }
 
-fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], BuildError> {
+fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], ChainError> {
     Ok([build(&config.operator)?, build(&config.robot)?])
 }
 
@@ -512,7 +512,7 @@ impl State {
 }
 
 /// Predictors rebuilt off the forwarding thread on SIGHUP.
-type Rebuilt = Result<[Box<dyn Predictor>; 2], BuildError>;
+type Rebuilt = Result<[Box<dyn Predictor>; 2], ChainError>;
 
 fn spawn_reload(config: &Config) -> Receiver<Rebuilt> {
     let (tx, rx) = std::sync::mpsc::channel();

@@ -113,6 +113,6 @@ pub use metrics::{
     StatsSnapshot,
 };
 pub use peer::{PeerError, PeerOptions, PeerReport, TraceSource, run_peer};
-pub use predictors::{BuildError, build};
+pub use predictors::{ChainError, build};
 pub use record::{RecordError, SampleTopic, SessionRecorder};
 pub use score::{ChannelScore, OnlineScore};

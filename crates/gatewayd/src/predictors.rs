@@ -9,7 +9,7 @@ use tactile_predictor::Predictor;
 /// its golden replay, most often).
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
-pub enum BuildError {
+pub enum ChainError {
     /// The chain of `<side>.predictor` was refused; `source` names the
     /// member and field within it.
     #[error("`{side}.predictor`: {source}")]
@@ -25,7 +25,7 @@ pub enum BuildError {
 
 /// Builds the predictor a direction substitutes with; every bundle is read
 /// from disk again, so a reload picks up a replaced bundle.
-pub fn build(direction: &DirectionConfig) -> Result<Box<dyn Predictor>, BuildError> {
+pub fn build(direction: &DirectionConfig) -> Result<Box<dyn Predictor>, ChainError> {
     let schema = &direction.params.schema;
     for bundle in direction.predictor.absent_bundles() {
         tracing::warn!(
@@ -34,7 +34,7 @@ pub fn build(direction: &DirectionConfig) -> Result<Box<dyn Predictor>, BuildErr
             "optional model bundle not found; the chain runs without it"
         );
     }
-    tactile_predictor::build(&direction.predictor, schema).map_err(|source| BuildError::Predictor {
+    tactile_predictor::build(&direction.predictor, schema).map_err(|source| ChainError::Predictor {
         side: schema.side.name().to_owned(),
         source: Box::new(source),
     })

@@ -1,7 +1,7 @@
 //! Validation of one direction's sections: `[<side>]` (the schema),
 //! `[<side>.predictor]`, `[<side>.safety]` and `[<side>.accuracy-range]`.
 
-use tactile_predictor::PredictError;
+use tactile_predictor::BuildError;
 use tactile_signal::{ChannelKind, MAX_CHANNELS, Schema, Side};
 
 use super::raw::{RawDirection, RawSafety};
@@ -121,12 +121,12 @@ impl Resolver<'_> {
     }
 
     /// A predictor error under the dotted key of the spec (`prefix`).
-    pub(super) fn predictor_error(&self, prefix: &str, e: PredictError) -> ConfigError {
+    pub(super) fn predictor_error(&self, prefix: &str, e: BuildError) -> ConfigError {
         match e {
-            PredictError::Config { field, message } => {
+            BuildError::Config { field, message } => {
                 self.invalid(&format!("{prefix}.{field}"), message)
             }
-            PredictError::BundleAt { field, source } => {
+            BuildError::BundleAt { field, source } => {
                 self.invalid(&format!("{prefix}.{field}"), source.to_string())
             }
             other => self.invalid(prefix, other.to_string()),
