@@ -25,7 +25,7 @@ pub(crate) use network::{Plans, Ports};
 /// Which executor runs a bundle's network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Engine {
-    /// The [`StaticPlan`](crate::StaticPlan): the decluttered graph with
+    /// The [`StaticPlan`](tactile_plan::StaticPlan): the decluttered graph with
     /// every buffer and index table fixed at load (the default wherever the
     /// graph compiles).
     StaticPlan,
