@@ -24,6 +24,18 @@ pub enum Kernel {
 }
 
 impl Kernel {
+    /// The name configuration files spell it with (`squared-exponential`,
+    /// `matern32`, `matern52`: serde's kebab-case of the variant).
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::SquaredExponential => "squared-exponential",
+            Kernel::Matern32 => "matern32",
+            Kernel::Matern52 => "matern52",
+        }
+    }
+}
+
+impl Kernel {
     /// Correlation `k / σ_f²` as a function of the scaled squared distance `r²`.
     #[inline(always)]
     pub(crate) fn correlation(self, r2: f64) -> f64 {
@@ -287,4 +299,23 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
         tail += a[i] * b[i];
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Kernel;
+
+    #[test]
+    fn a_kernels_name_is_its_configuration_spelling() {
+        for kernel in [
+            Kernel::SquaredExponential,
+            Kernel::Matern32,
+            Kernel::Matern52,
+        ] {
+            let spelled = serde_json::to_value(kernel).expect("serialises");
+            assert_eq!(spelled, kernel.name());
+            let parsed: Kernel = serde_json::from_value(spelled).expect("parses");
+            assert_eq!(parsed, kernel);
+        }
+    }
 }

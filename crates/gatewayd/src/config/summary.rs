@@ -3,7 +3,7 @@
 
 use std::fmt::{self, Write as _};
 
-use tactile_predictor::{GpSpec, PredictorSpec, VarianceBound};
+use tactile_predictor::{GpSpec, PredictorSpec, RefitMode, VarianceBound};
 
 use super::{Config, DirectionConfig, WaitStrategy};
 
@@ -219,19 +219,33 @@ fn write_spec(out: &mut String, spec: &PredictorSpec, indent: &str) -> fmt::Resu
 }
 
 fn gp_line(gp: &GpSpec) -> String {
+    let kernel = gp.kernel.name();
     let mut line = format!(
-        "online GP, {:?} kernel, window {} pairs of {} lags over ",
-        gp.kernel, gp.window, gp.lags
+        "online GP, {kernel} kernel, window {} pairs of {} lags over ",
+        gp.window, gp.lags
     );
     if gp.input_channels.is_empty() {
         line.push_str("all channels");
     } else {
         line.push_str(&gp.input_channels.join(", "));
     }
-    let _ = write!(
-        line,
-        ", first prediction after {} pairs; hyperparameters refit every {} samples ({:?}, at most {} iterations)",
-        gp.min_pairs, gp.refit_every, gp.refit, gp.max_iterations
-    );
+    let _ = match gp.refit {
+        RefitMode::Off => write!(
+            line,
+            ", first prediction after {} pairs; hyperparameters never refitted",
+            gp.min_pairs
+        ),
+        mode => write!(
+            line,
+            ", first prediction after {} pairs; hyperparameters refit every {} samples ({}, at most {} iterations)",
+            gp.min_pairs,
+            gp.refit_every,
+            match mode {
+                RefitMode::Inline => "inline",
+                _ => "in the background",
+            },
+            gp.max_iterations
+        ),
+    };
     line
 }
