@@ -96,7 +96,7 @@ pub use bundle::{
 pub use chain::{FallbackChain, VarianceBound};
 pub use error::{BuildError, BundleError, InferenceFault, PredictError};
 pub use extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHold};
-pub use gp::{GpConfig, OnlineGpPredictor, RefitMode};
+pub use gp::{GpConfig, GpTarget, OnlineGpPredictor, RefitMode};
 pub use onnx::{LSTM_REPLAY, OnnxPredictor};
 pub use predict::Predictor;
 pub use spec::{GpSpec, PredictorSpec, build};

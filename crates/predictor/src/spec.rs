@@ -7,7 +7,7 @@ use tactile_signal::Schema;
 use crate::chain::{FallbackChain, VarianceBound};
 use crate::error::BuildError;
 use crate::extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHold};
-use crate::gp::{GpConfig, OnlineGpPredictor, RefitMode};
+use crate::gp::{GpConfig, GpTarget, OnlineGpPredictor, RefitMode};
 use crate::onnx::OnnxPredictor;
 use crate::predict::Predictor;
 
@@ -92,6 +92,9 @@ pub struct GpSpec {
     pub lags: usize,
     /// Feature channels by name (`p_x` or `operator.p_x`); all when empty.
     pub input_channels: Vec<String>,
+    /// What the GP regresses: `increment` (the hold as prior mean) or
+    /// `level` (the paper's next sample).
+    pub target: GpTarget,
     /// Samples between hyperparameter refits.
     pub refit_every: usize,
     /// Where the refit runs.
@@ -119,6 +122,7 @@ impl Default for GpSpec {
             window: c.window,
             lags: c.lags,
             input_channels: Vec::new(),
+            target: c.target,
             refit_every: c.refit_every,
             refit: c.refit,
             max_iterations: c.optimiser.max_iterations,
@@ -156,6 +160,7 @@ impl GpSpec {
             window: self.window,
             lags: self.lags,
             input_channels,
+            target: self.target,
             refit_every: self.refit_every,
             refit: self.refit,
             kernel: self.kernel,

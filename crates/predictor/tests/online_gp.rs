@@ -4,7 +4,9 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tactile_gp::{FitOptions, GpRegressor, MatRef, TargetScaling};
-use tactile_predictor::{GpConfig, OnlineGpPredictor, PredictError, Predictor, RefitMode};
+use tactile_predictor::{
+    GpConfig, GpTarget, OnlineGpPredictor, PredictError, Predictor, RefitMode,
+};
 
 const CHANNELS: usize = 3;
 
@@ -19,17 +21,27 @@ fn signal(seq: u64, rng: &mut ChaCha8Rng) -> Vec<f64> {
 
 /// The batch reference: pairs `(samples t−W..t−1 of the input columns,
 /// standardised as the predictor does; sample t)` for the predictor's pair
-/// targets, fitted with its hyperparameters and target scaling, queried at
-/// the newest `W` samples. Returns (mean + 0, latent variance + noise).
+/// targets (with increment targets: the increments of samples t−W..t−1 and
+/// of sample t), fitted with its hyperparameters and target scaling,
+/// queried at the newest `W` samples (plus the newest sample for
+/// increments). Returns (mean, latent variance + noise).
 fn reference(p: &OnlineGpPredictor, history: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
     let lags = p.config().lags;
+    let increments = p.config().target == GpTarget::Increment;
     let (mu, sd) = p.feature_standardisation();
     let columns = p.input_columns();
+    let value = |i: usize, c: usize| {
+        if increments {
+            history[i][c] - history[i - 1][c]
+        } else {
+            history[i][c]
+        }
+    };
     let features = |end: usize| -> Vec<f64> {
         let mut x = Vec::new();
-        for row in &history[end + 1 - lags..=end] {
+        for i in end + 1 - lags..=end {
             for (j, &c) in columns.iter().enumerate() {
-                x.push((row[c] - mu[j]) / sd[j]);
+                x.push((value(i, c) - mu[j]) / sd[j]);
             }
         }
         x
@@ -39,7 +51,7 @@ fn reference(p: &OnlineGpPredictor, history: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>
     let mut ys = Vec::new();
     for &t in &targets {
         xs.extend(features(t as usize - 1));
-        ys.extend_from_slice(&history[t as usize]);
+        ys.extend((0..CHANNELS).map(|c| value(t as usize, c)));
     }
     let d = lags * columns.len();
     let x = MatRef::from_row_major_slice(&xs, targets.len(), d);
@@ -58,6 +70,11 @@ fn reference(p: &OnlineGpPredictor, history: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>
         .unwrap();
     for (v, noise) in var.iter_mut().zip(fitted.observation_noise()) {
         *v += noise;
+    }
+    if increments {
+        for (m, last) in mean.iter_mut().zip(&history[history.len() - 1]) {
+            *m += last;
+        }
     }
     (mean, var)
 }
@@ -78,7 +95,13 @@ fn close(a: &[f64], b: &[f64], what: &str, seq: u64) {
 /// corrected sample, as the gateway does with `predict-ahead`; a prediction
 /// prepared before the history or the window changed must not be used.
 fn run(refit: RefitMode, seed: u64, prepare: bool) -> usize {
+    run_with(refit, seed, prepare, GpTarget::Increment)
+        + run_with(refit, seed, prepare, GpTarget::Level)
+}
+
+fn run_with(refit: RefitMode, seed: u64, prepare: bool, target: GpTarget) -> usize {
     let config = GpConfig {
+        target,
         window: 40,
         lags: 3,
         refit_every: 10,

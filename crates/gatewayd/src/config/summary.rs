@@ -3,7 +3,7 @@
 
 use std::fmt::{self, Write as _};
 
-use tactile_predictor::{GpSpec, PredictorSpec, RefitMode, VarianceBound};
+use tactile_predictor::{GpSpec, GpTarget, PredictorSpec, RefitMode, VarianceBound};
 
 use super::{Config, DirectionConfig, WaitStrategy};
 
@@ -229,6 +229,10 @@ fn gp_line(gp: &GpSpec) -> String {
     } else {
         line.push_str(&gp.input_channels.join(", "));
     }
+    line.push_str(match gp.target {
+        GpTarget::Increment => ", regressing increments (the hold as prior mean)",
+        GpTarget::Level => ", regressing the next sample (the paper's form)",
+    });
     let _ = match gp.refit {
         RefitMode::Off => write!(
             line,

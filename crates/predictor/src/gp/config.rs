@@ -21,6 +21,22 @@ pub enum RefitMode {
     Off,
 }
 
+/// What the online GP regresses on its features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GpTarget {
+    /// The next sample itself, as the paper's oracle does. Far from the
+    /// window's data the posterior mean reverts to the mean of the
+    /// window's targets: after a contact event, the level before it.
+    Level,
+    /// The next sample's change from the newest one. The hold is then the
+    /// prior mean: far from its data the prediction reverts to holding the
+    /// last sample, so the fallback is never much worse than the hold it
+    /// stands in for. The gateway's default.
+    #[default]
+    Increment,
+}
+
 /// Configuration of an [`OnlineGpPredictor`](super::OnlineGpPredictor)
 /// (serde, kebab-case).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -32,6 +48,8 @@ pub struct GpConfig {
     pub lags: usize,
     /// Columns of the schema the features use (all when empty).
     pub input_channels: Vec<usize>,
+    /// What the GP regresses: the next sample or its increment.
+    pub target: GpTarget,
     /// Samples between hyperparameter refits (the paper's 10).
     pub refit_every: usize,
     /// Where the refit runs.
@@ -61,6 +79,7 @@ impl Default for GpConfig {
             window: 100,
             lags: 10,
             input_channels: Vec::new(),
+            target: GpTarget::Increment,
             refit_every: 10,
             refit: RefitMode::Background,
             optimiser: OptimiseOptions {

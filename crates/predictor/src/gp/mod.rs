@@ -15,7 +15,7 @@ mod config;
 mod refit;
 mod window;
 
-pub use config::{GpConfig, RefitMode};
+pub use config::{GpConfig, GpTarget, RefitMode};
 use refit::Worker;
 
 /// The state a forecast saves and restores.
@@ -32,11 +32,21 @@ struct GpState {
     scale: Normalisation,
     noise: Vec<f64>,
     since_refit: usize,
+    /// Whether `scale` has been computed from the stream yet (it starts as
+    /// the identity, which on channels of different units would let the
+    /// largest one decide every distance until the first refit).
+    scaled: bool,
 }
 
 /// The paper's online GP: features are the last `W` samples of the selected
 /// channels (standardised, flattened oldest first), targets the next sample
-/// of every channel (standardised per output by the GP).
+/// of every channel ([`GpTarget::Level`]) or its change from the newest
+/// sample ([`GpTarget::Increment`], the default), standardised per output by
+/// the GP.
+///
+/// **Standardisation.** The features' mean and standard deviation per
+/// channel come from the history when the window first holds `min-pairs`
+/// pairs, and again at every refit.
 ///
 /// **Window.** Every sample entering the history, real or provisional
 /// (predictions stand in for lost samples, as in the paper), makes the pair
@@ -77,6 +87,8 @@ pub struct OnlineGpPredictor {
     state: GpState,
     workspace: PredictWorkspace,
     features: Vec<f64>,
+    /// A pair's target row, as the GP regresses it.
+    target_row: Vec<f64>,
     worker: Option<Worker>,
     refit_in_flight: bool,
     refits: usize,
@@ -117,7 +129,9 @@ impl OnlineGpPredictor {
             RefitMode::Background => Some(Worker::spawn(config.optimiser)?),
             _ => None,
         };
-        let capacity = config.window + config.lags + config.train_lag + 1;
+        // The pairs' targets and the `W + 1` samples an increment feature
+        // vector spans.
+        let capacity = config.window + config.lags + config.train_lag + 2;
         let workspace = gp.workspace();
         let noise = gp.observation_noise();
         Ok(OnlineGpPredictor {
@@ -134,9 +148,11 @@ impl OnlineGpPredictor {
                 },
                 noise,
                 since_refit: 0,
+                scaled: false,
             },
             workspace,
             features: vec![0.0; d],
+            target_row: vec![0.0; channels],
             columns,
             config,
             worker,
@@ -192,25 +208,32 @@ impl OnlineGpPredictor {
         variance: &mut [f64],
     ) -> Result<(), PredictError> {
         let have = self.state.pairs.len();
-        if have < self.config.min_pairs || self.state.history.len() < self.config.lags {
+        let span = self.span();
+        if have < self.config.min_pairs || self.state.history.len() < span {
             return Err(PredictError::NotEnoughHistory {
                 predictor: "online GP",
-                needed: self.config.min_pairs.max(self.config.lags),
+                needed: self.config.min_pairs.max(span),
                 have: have.min(self.state.history.len()),
             });
         }
+        let shape = self.shape();
         let h = &self.state.history;
         Self::features_into(
             h,
             &self.columns,
             &self.state.scale,
-            self.config.lags,
+            shape,
             h.len() - 1,
             &mut self.features,
         );
         self.state
             .gp
             .predict_one_into(&self.features, &mut self.workspace, mean, variance)?;
+        if self.config.target == GpTarget::Increment {
+            for (m, last) in mean.iter_mut().zip(h.row(h.len() - 1)) {
+                *m += last;
+            }
+        }
         for (v, noise) in variance.iter_mut().zip(&self.state.noise) {
             *v += noise;
         }
@@ -313,7 +336,7 @@ impl Predictor for OnlineGpPredictor {
         if self.state.history.correct(seq, values)? == Corrected::Forgotten {
             return Ok(());
         }
-        let lags = self.config.lags as u64;
+        let lags = self.span() as u64;
         let mut target_of = None;
         let mut in_features = false;
         for &(target, id) in &self.state.pairs {
@@ -327,9 +350,19 @@ impl Predictor for OnlineGpPredictor {
             let (hyper, scale) = (self.hyper.clone(), self.state.scale.clone());
             self.rebuild(hyper, scale)
         } else if let Some(id) = target_of {
+            // The pair's target row changed (its features did not).
+            let index = self
+                .pair_index(&self.state, seq)
+                .expect("a pair in the window");
+            Self::target_into(
+                &self.state.history,
+                self.config.target,
+                index,
+                &mut self.target_row,
+            );
             self.state
                 .gp
-                .replace_target(id, values)
+                .replace_target(id, &self.target_row)
                 .map_err(PredictError::from)
         } else {
             Ok(())
@@ -346,6 +379,7 @@ impl Predictor for OnlineGpPredictor {
         self.state.pairs.clear();
         self.state.first_seq = None;
         self.state.since_refit = 0;
+        self.state.scaled = false;
         // The same hyperparameters validated at construction or by a refit,
         // so a fresh empty window cannot fail; keep the old one if it did.
         if let Ok(gp) = OnlineGp::new(

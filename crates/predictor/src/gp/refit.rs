@@ -9,7 +9,7 @@ use tactile_gp::{FitOptions, GpError, GpRegressor, Hyperparameters, MatRef, Opti
 use tactile_signal::Normalisation;
 
 use super::OnlineGpPredictor;
-use super::config::{RefitMode, config_error};
+use super::config::{GpTarget, RefitMode, config_error};
 use crate::error::{BuildError, PredictError};
 
 /// A copy of the window with the standardisation it is to be refitted
@@ -86,20 +86,30 @@ impl Drop for Worker {
 }
 
 impl OnlineGpPredictor {
-    /// Mean and standard deviation per selected channel over the history.
+    /// Mean and standard deviation per selected channel over the history
+    /// of what the features hold (samples, or their increments).
     fn history_scale(&self) -> Normalisation {
         let h = &self.state.history;
-        let n = h.len().max(1) as f64;
+        let increments = self.config.target == GpTarget::Increment;
+        let first = usize::from(increments).min(h.len());
+        let value = |i: usize, c: usize| {
+            if increments {
+                h.row(i)[c] - h.row(i - 1)[c]
+            } else {
+                h.row(i)[c]
+            }
+        };
+        let n = (h.len() - first).max(1) as f64;
         let mut mean = vec![0.0; self.columns.len()];
         let mut var = vec![0.0; self.columns.len()];
-        for i in 0..h.len() {
+        for i in first..h.len() {
             for (j, &c) in self.columns.iter().enumerate() {
-                mean[j] += h.row(i)[c] / n;
+                mean[j] += value(i, c) / n;
             }
         }
-        for i in 0..h.len() {
+        for i in first..h.len() {
             for (j, &c) in self.columns.iter().enumerate() {
-                let e = h.row(i)[c] - mean[j];
+                let e = value(i, c) - mean[j];
                 var[j] += e * e / n;
             }
         }
@@ -118,6 +128,8 @@ impl OnlineGpPredictor {
         let mut x = Vec::with_capacity(self.state.pairs.len() * d);
         let mut y = Vec::with_capacity(self.state.pairs.len() * self.channels);
         let mut row = vec![0.0; d];
+        let mut target = vec![0.0; self.channels];
+        let shape = self.shape();
         let mut rows = 0;
         for &(seq, _) in &self.state.pairs {
             if let Some(index) = self.pair_index(&self.state, seq) {
@@ -125,12 +137,13 @@ impl OnlineGpPredictor {
                     &self.state.history,
                     &self.columns,
                     scale,
-                    self.config.lags,
+                    shape,
                     index - 1,
                     &mut row,
                 );
                 x.extend_from_slice(&row);
-                y.extend_from_slice(self.state.history.row(index));
+                Self::target_into(&self.state.history, self.config.target, index, &mut target);
+                y.extend_from_slice(&target);
                 rows += 1;
             }
         }
@@ -149,6 +162,13 @@ impl OnlineGpPredictor {
 
     /// Starts (or, inline, runs) a refit when one is due; applies a finished one.
     pub(super) fn maybe_refit(&mut self) -> Result<(), PredictError> {
+        if !self.state.scaled && self.state.pairs.len() >= self.config.min_pairs {
+            // The first standardisation from the stream, with the initial
+            // hyperparameters: one O(n³) rebuild of a window of `min-pairs`.
+            self.state.scaled = true;
+            let scale = self.history_scale();
+            self.rebuild(self.hyper.clone(), scale)?;
+        }
         if let Some(worker) = &self.worker
             && let Ok(result) = worker.results.try_recv()
         {
