@@ -47,17 +47,31 @@ stats = "{prefix}/stats"
 [operator.predictor]
 {operator_predictor}
 [operator.safety]
-max-predictions = 1000000
+max-predictions = 2000
+recover-samples = 1
 variance-limit = 1e9
 force-ramp-ms = 100
+release-ramp-ms = 1
+position-limit = 10.0
+velocity-limit = 100.0
 force-limit = 20.0
+position-step = 20.0
+velocity-step = 200.0
+force-step = 40.0
 [robot.predictor]
 {robot_predictor}
 [robot.safety]
-max-predictions = 1000000
+max-predictions = 2000
+recover-samples = 1
 variance-limit = 1e9
 force-ramp-ms = 100
+release-ramp-ms = 1
+position-limit = 10.0
+velocity-limit = 100.0
 force-limit = 20.0
+position-step = 20.0
+velocity-step = 200.0
+force-step = 40.0
 [metrics]
 stats-interval-ms = 1000
 log-interval-s = 3600
@@ -117,8 +131,10 @@ impl Forwarder {
         let thread = std::thread::spawn(move || {
             let (node, _, _) =
                 tactile_gatewayd::create_node(&format!("{prefix}-relay")).expect("node");
-            let rx = SampleReceiver::open(&node, &format!("{prefix}/relay/in"), 1024).expect("rx");
-            let tx = SampleSender::open(&node, &format!("{prefix}/relay/out"), 1024).expect("tx");
+            let rx =
+                SampleReceiver::open(&node, &format!("{prefix}/relay/in"), 1024, 1).expect("rx");
+            let tx =
+                SampleSender::open(&node, &format!("{prefix}/relay/out"), 1024, 1).expect("tx");
             let waitset = WaitSetBuilder::new()
                 .create::<ipc::Service>()
                 .expect("waitset");
@@ -161,8 +177,8 @@ struct Client {
 impl Client {
     fn new(node: &Node<ipc::Service>, input: &str, output: &str) -> Client {
         Client {
-            tx: SampleSender::open(node, input, 1024).expect("tx"),
-            rx: SampleReceiver::open(node, output, 1024).expect("rx"),
+            tx: SampleSender::open(node, input, 1024, 1).expect("tx"),
+            rx: SampleReceiver::open(node, output, 1024, 1).expect("rx"),
             sequence: AtomicU64::new(0),
             values: vec![0.01; Schema::paper_default(Side::Operator).len()],
         }

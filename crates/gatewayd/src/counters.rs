@@ -56,12 +56,19 @@ direction_counters! {
     forwarded,
     /// Duplicate samples dropped.
     duplicates,
-    /// Output values clamped to the configured limit.
+    /// Output values moved to the envelope's bounds or step limit.
     clamped,
     /// Failed predictor calls.
     predictor_errors,
     /// Sessions started.
     sessions,
+    // -- output safety --
+    /// Predictions (a chain member's or the predictor's) refused for a non-finite mean.
+    non_finite_mean,
+    /// Predictions refused for a non-finite variance (the mean finite).
+    non_finite_variance,
+    /// Non-finite values the output gate replaced (0 unless a path failed to filter them).
+    gated_non_finite,
 }
 
 impl DirectionCounters {
@@ -95,7 +102,7 @@ mod tests {
     fn every_scalar_has_a_name_a_description_and_a_value() {
         let c = DirectionCounters {
             received: 1,
-            sessions: 11,
+            gated_non_finite: 11,
             ..DirectionCounters::default()
         };
         let values: Vec<u64> = c.scalars().collect();

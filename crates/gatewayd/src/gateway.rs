@@ -5,19 +5,23 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::Duration;
 
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
-use crate::config::{Config, WaitStrategy};
-use crate::direction::{Direction, DirectionEvent, DirectionSink};
-use tactile_signal::{Sample, Side};
+use crate::config::{Config, RecorderPolicy, WaitStrategy};
+use crate::direction::Direction;
+use crate::sink::Sink;
+use tactile_signal::Side;
 
-use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
-use crate::metrics::{PrometheusEndpoint, StatsMessage, StatsSnapshot};
+use crate::ipc::{
+    IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
+};
+use crate::metrics::{GatewayCounters, PrometheusEndpoint, StatsMessage, StatsSnapshot};
 use crate::predictors::{ChainError, build};
-use crate::record::{RecordError, SampleTopic, SessionRecorder};
+use crate::record::{RecordError, SessionRecorder};
 use tactile_predictor::Predictor;
 
 /// Failures of the gateway, each naming the resource involved.
@@ -44,6 +48,9 @@ pub enum GatewayError {
     /// The deadline timer or the WaitSet failed.
     #[error("event loop: {0}")]
     EventLoop(String),
+    /// The recorder failed and `recording.on-failure` is `exit`.
+    #[error("recording failed (recording.on-failure = \"exit\"): {0}")]
+    RecorderFailed(String),
     /// A signal handler could not be installed.
     #[error("cannot install the {signal} handler: {source}")]
     Signal {
@@ -141,6 +148,10 @@ struct State {
     start_ns: u64,
     wall_offset_ns: i128,
     publish_errors: [u64; 2],
+    reload_failures: u64,
+    recorder_failure_seen: bool,
+    publishers: [Option<UniquePublisherId>; 2],
+    publisher_changes: [u64; 2],
     stale_nodes_cleaned: u64,
 }
 
@@ -175,8 +186,18 @@ impl Gateway {
         let buffer = config.services.subscriber_buffer;
         let port = |side: Side| -> Result<Port, IpcError> {
             Ok(Port {
-                rx: SampleReceiver::open(&node, config.services.input(side), buffer)?,
-                tx: SampleSender::open(&node, config.services.output(side), buffer)?,
+                rx: SampleReceiver::open(
+                    &node,
+                    config.services.input(side),
+                    buffer,
+                    config.services.input_publishers,
+                )?,
+                tx: SampleSender::open(
+                    &node,
+                    config.services.output(side),
+                    buffer,
+                    OUTPUT_PUBLISHERS,
+                )?,
             })
         };
         let ports = [port(Side::Operator)?, port(Side::Robot)?];
@@ -215,6 +236,10 @@ impl Gateway {
                 start_ns,
                 wall_offset_ns,
                 publish_errors: [0; 2],
+                reload_failures: 0,
+                recorder_failure_seen: false,
+                publishers: [None; 2],
+                publisher_changes: [0; 2],
                 stale_nodes_cleaned,
             },
         })
@@ -234,6 +259,7 @@ impl Gateway {
     pub fn snapshot(&self) -> StatsSnapshot {
         StatsSnapshot::of(
             monotonic_ns().saturating_sub(self.state.start_ns),
+            self.state.counters(),
             &self.state.directions,
         )
     }
@@ -278,6 +304,17 @@ impl Gateway {
 }
 
 impl State {
+    fn counters(&self) -> GatewayCounters {
+        let recorder = self.recording.as_ref();
+        GatewayCounters {
+            publish_errors: self.publish_errors,
+            records_dropped: recorder.map_or(0, SessionRecorder::dropped),
+            recorder_failed: u64::from(recorder.is_some_and(|r| r.failure().is_some())),
+            reload_failures: self.reload_failures,
+            publisher_changes: self.publisher_changes,
+        }
+    }
+
     fn sink<'a>(&'a mut self, ports: &'a [Port; 2], index: usize) -> (&'a mut Direction, Sink<'a>) {
         let side = self.directions[index].side();
         (
@@ -294,10 +331,22 @@ impl State {
 
     fn drain(&mut self, ports: &[Port; 2], index: usize) -> Result<(), GatewayError> {
         loop {
-            let Some(sample) = ports[index].rx.receive()? else {
+            let Some((sample, publisher)) = ports[index].rx.receive_from()? else {
                 return Ok(());
             };
             let now = monotonic_ns();
+            let known = &mut self.publishers[index];
+            if *known != Some(publisher) {
+                if known.is_some() {
+                    self.publisher_changes[index] += 1;
+                    tracing::warn!(
+                        service = ports[index].rx.name(),
+                        publisher = publisher.value(),
+                        "input sample from a new publisher"
+                    );
+                }
+                *known = Some(publisher);
+            }
             let (dir, mut sink) = self.sink(ports, index);
             let before = dir.metrics().counters.forwarded;
             dir.on_sample(now, &sample, &mut sink);
@@ -453,11 +502,23 @@ impl State {
         if control.stop.load(Ordering::Relaxed) {
             return Ok(Some(ExitReason::Requested));
         }
+        if let Some(failure) = self.recording.as_ref().and_then(SessionRecorder::failure)
+            && !self.recorder_failure_seen
+        {
+            // The writer thread logged the error when it happened.
+            self.recorder_failure_seen = true;
+            if self.config.recording.as_ref().map(|r| r.on_failure) == Some(RecorderPolicy::Exit) {
+                return Err(GatewayError::RecorderFailed(failure));
+            }
+            tracing::warn!(
+                "forwarding goes on without a recording (recording.on-failure = \"keep-forwarding\")"
+            );
+        }
         if control.reload.swap(false, Ordering::Relaxed) {
             tracing::info!("SIGHUP: rebuilding predictors");
             house.reload = Some(spawn_reload(&self.config));
         }
-        if let Some(rx) = &house.reload {
+        if let Some(Reload { rx, .. }) = &house.reload {
             match rx.try_recv() {
                 Ok(Ok([op, rb])) => {
                     for (i, p) in [op, rb].into_iter().enumerate() {
@@ -468,10 +529,23 @@ impl State {
                 }
                 Ok(Err(e)) => {
                     tracing::error!("reload failed, keeping the running predictors: {e}");
+                    self.reload_failures += 1;
                     house.reload = None;
                 }
                 Err(TryRecvError::Empty) => {}
-                Err(TryRecvError::Disconnected) => house.reload = None,
+                Err(TryRecvError::Disconnected) => {
+                    // The thread ended without an answer: it panicked.
+                    let why = house
+                        .reload
+                        .take()
+                        .and_then(|r| r.thread.join().err())
+                        .map(panic_message)
+                        .unwrap_or_default();
+                    tracing::error!(
+                        "reload thread panicked, keeping the running predictors: {why}"
+                    );
+                    self.reload_failures += 1;
+                }
             }
         }
         if now >= house.next_stats_ns {
@@ -489,7 +563,11 @@ impl State {
     }
 
     fn publish_stats(&mut self, now: u64) -> Result<StatsSnapshot, GatewayError> {
-        let snapshot = StatsSnapshot::of(now.saturating_sub(self.start_ns), &self.directions);
+        let snapshot = StatsSnapshot::of(
+            now.saturating_sub(self.start_ns),
+            self.counters(),
+            &self.directions,
+        );
         let message = snapshot.wire(&self.directions);
         if let Ok(slot) = self.stats_publisher.loan_uninit() {
             let _ = slot.write_payload(message).send();
@@ -514,13 +592,29 @@ impl State {
 /// Predictors rebuilt off the forwarding thread on SIGHUP.
 type Rebuilt = Result<[Box<dyn Predictor>; 2], ChainError>;
 
-fn spawn_reload(config: &Config) -> Receiver<Rebuilt> {
+/// A reload in progress: its answer, and its thread (joined for the panic
+/// message when it ends without one).
+struct Reload {
+    rx: Receiver<Rebuilt>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+fn spawn_reload(config: &Config) -> Reload {
     let (tx, rx) = std::sync::mpsc::channel();
     let config = config.clone();
-    std::thread::spawn(move || {
+    let thread = std::thread::spawn(move || {
         let _ = tx.send(build_pair(&config));
     });
-    rx
+    Reload { rx, thread }
+}
+
+/// The text a panic carried, if it was a string.
+fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a non-string panic".to_owned())
 }
 
 struct Housekeeping {
@@ -529,7 +623,7 @@ struct Housekeeping {
     next_log_ns: u64,
     stats_ns: u64,
     log_ns: u64,
-    reload: Option<Receiver<Rebuilt>>,
+    reload: Option<Reload>,
 }
 
 impl Housekeeping {
@@ -544,91 +638,6 @@ impl Housekeeping {
             stats_ns,
             log_ns,
             reload: None,
-        }
-    }
-}
-
-struct Sink<'a> {
-    tx: &'a SampleSender,
-    recording: Option<&'a SessionRecorder>,
-    side: Side,
-    wall_offset_ns: i128,
-    publish_errors: &'a mut u64,
-}
-
-impl Sink<'_> {
-    fn wall(&self, now: u64) -> u64 {
-        (i128::from(now) + self.wall_offset_ns).max(0) as u64
-    }
-}
-
-impl DirectionSink for Sink<'_> {
-    fn clock_ns(&mut self) -> Option<u64> {
-        Some(monotonic_ns())
-    }
-
-    fn publish(&mut self, sample: &Sample) {
-        if let Err(e) = self.tx.send(sample) {
-            *self.publish_errors += 1;
-            if *self.publish_errors == 1 || (*self.publish_errors).is_power_of_two() {
-                tracing::error!(count = *self.publish_errors, "{e}");
-            }
-        }
-    }
-
-    fn record_input(&mut self, now_ns: u64, sample: &Sample) {
-        if let Some(r) = self.recording {
-            r.sample(SampleTopic::new(self.side, true), self.wall(now_ns), sample);
-        }
-    }
-
-    fn record_output(&mut self, now_ns: u64, sample: &Sample) {
-        if let Some(r) = self.recording {
-            r.sample(
-                SampleTopic::new(self.side, false),
-                self.wall(now_ns),
-                sample,
-            );
-        }
-    }
-
-    fn event(&mut self, now_ns: u64, event: DirectionEvent) {
-        let side = self.side.name();
-        let json = match event {
-            DirectionEvent::SessionStart { sequence, resync } => {
-                tracing::info!(side, sequence, resync, "stream started");
-                serde_json::json!({"event": "session-start", "side": side, "sequence": sequence, "resync": resync})
-            }
-            DirectionEvent::StreamLost { last_sequence } => {
-                tracing::warn!(
-                    side,
-                    last_sequence,
-                    "stream lost: no sample within the stream timeout"
-                );
-                serde_json::json!({"event": "stream-lost", "side": side, "last_sequence": last_sequence})
-            }
-            DirectionEvent::SafetyEngaged { sequence, reason } => {
-                tracing::warn!(
-                    side,
-                    sequence,
-                    reason = reason.label(),
-                    "safety hold engaged: holding position, ramping force to zero"
-                );
-                serde_json::json!({"event": "safety-engaged", "side": side, "sequence": sequence, "reason": reason.label()})
-            }
-            DirectionEvent::SafetyReleased { sequence } => {
-                tracing::info!(side, sequence, "safety hold released by a real sample");
-                serde_json::json!({"event": "safety-released", "side": side, "sequence": sequence})
-            }
-            DirectionEvent::PredictorReloaded { predictor } => {
-                tracing::info!(side, predictor = predictor.label(), "predictor reloaded");
-                serde_json::json!({"event": "predictor-reloaded", "side": side, "predictor": predictor.label()})
-            }
-        };
-        if let Some(r) = self.recording {
-            let mut json = json;
-            json["t_ns"] = serde_json::Value::from(self.wall(now_ns));
-            r.event(self.wall(now_ns), json);
         }
     }
 }

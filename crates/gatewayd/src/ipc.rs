@@ -1,3 +1,4 @@
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -45,11 +46,22 @@ fn service_error(service: &str, e: impl std::fmt::Debug) -> IpcError {
     }
 }
 
-/// Publishers and subscribers on one node share these limits, so that any
-/// process opening a service asks for what its creator provided.
-const MAX_PUBLISHERS: usize = 4;
+/// Every process opening a sample service asks for the same settings, so
+/// that whoever creates it (a peer may come up before the gateway) creates
+/// it pinned: subscribers and nodes below, publishers per service from
+/// [`Services::max_publishers`](crate::Services::max_publishers) (1 on an
+/// output: the gateway alone). Overflow is safe (a full subscriber queue
+/// loses its oldest sample) and a publisher never blocks on a slow
+/// subscriber: it discards for that one subscriber instead.
 const MAX_SUBSCRIBERS: usize = 8;
 const MAX_NODES: usize = 16;
+
+/// Publishers of each output service: the gateway alone, so that nothing
+/// bypasses its validation on the way to the robot or the operator.
+pub const OUTPUT_PUBLISHERS: usize = 1;
+/// Notifiers of an event service: its sample service's publishers, plus
+/// headroom for a publisher that is being replaced.
+const NOTIFIER_HEADROOM: usize = 2;
 
 /// Creates a node and removes the stale resources of dead nodes (a gateway or
 /// peer killed with SIGKILL leaves its shared memory behind).
@@ -67,22 +79,39 @@ pub fn create_node(name: &str) -> Result<(Node<ipc::Service>, u64, u64), IpcErro
     Ok((node, state.cleanups, state.failed_cleanups))
 }
 
-/// A publish-subscribe service of wire samples.
+/// A publish-subscribe service of wire samples that admits at most
+/// `max_publishers`; an existing service created with more is refused
+/// (another process created it with other settings, and would let a
+/// second publisher in).
 pub fn sample_service(
     node: &Node<ipc::Service>,
     name: &str,
     buffer: usize,
+    max_publishers: usize,
 ) -> Result<PubSubFactory<ipc::Service, Sample, ()>, IpcError> {
     let service_name = ServiceName::new(name).map_err(|e| service_error(name, e))?;
-    node.service_builder(&service_name)
+    let service = node
+        .service_builder(&service_name)
         .publish_subscribe::<Sample>()
         .subscriber_max_buffer_size(buffer)
         .history_size(0)
-        .max_publishers(MAX_PUBLISHERS)
+        .enable_safe_overflow(true)
+        .max_publishers(max_publishers)
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
-        .map_err(|e| service_error(name, e))
+        .map_err(|e| service_error(name, e))?;
+    let allowed = service.static_config().max_publishers();
+    if allowed > max_publishers {
+        return Err(IpcError::Service {
+            service: name.to_owned(),
+            message: format!(
+                "exists with room for {allowed} publishers, at most {max_publishers} allowed: \
+                 another process created it with other settings (stop it, or remove the service)"
+            ),
+        });
+    }
+    Ok(service)
 }
 
 /// The event service paired with a sample service (same name, event pattern):
@@ -90,11 +119,12 @@ pub fn sample_service(
 pub fn event_service(
     node: &Node<ipc::Service>,
     name: &str,
+    max_publishers: usize,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
     let service_name = ServiceName::new(name).map_err(|e| service_error(name, e))?;
     node.service_builder(&service_name)
         .event()
-        .max_notifiers(MAX_PUBLISHERS)
+        .max_notifiers(max_publishers + NOTIFIER_HEADROOM)
         .max_listeners(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
@@ -122,28 +152,33 @@ pub fn stats_service(
 #[derive(Debug)]
 pub struct SampleSender {
     name: String,
+    max_publishers: usize,
     publisher: Publisher<ipc::Service, Sample, ()>,
     notifier: Notifier<ipc::Service>,
 }
 
 impl SampleSender {
-    /// Opens (or creates) `name` for sending.
+    /// Opens (or creates) `name`, of at most `max_publishers`, for sending;
+    /// refused when that many already publish.
     pub fn open(
         node: &Node<ipc::Service>,
         name: &str,
         buffer: usize,
+        max_publishers: usize,
     ) -> Result<SampleSender, IpcError> {
-        let publisher = sample_service(node, name, buffer)?
+        let publisher = sample_service(node, name, buffer, max_publishers)?
             .publisher_builder()
             .max_loaned_samples(4)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| service_error(name, e))?;
-        let notifier = event_service(node, name)?
+        let notifier = event_service(node, name, max_publishers)?
             .notifier_builder()
             .create()
             .map_err(|e| service_error(name, e))?;
         Ok(SampleSender {
             name: name.to_owned(),
+            max_publishers,
             publisher,
             notifier,
         })
@@ -166,7 +201,7 @@ impl SampleSender {
 
     /// Subscribers currently connected.
     pub fn subscribers(&self, node: &Node<ipc::Service>, buffer: usize) -> usize {
-        sample_service(node, &self.name, buffer)
+        sample_service(node, &self.name, buffer, self.max_publishers)
             .map(|s| s.dynamic_config().number_of_subscribers())
             .unwrap_or(0)
     }
@@ -182,28 +217,31 @@ impl SampleSender {
 #[derive(Debug)]
 pub struct SampleReceiver {
     name: String,
+    max_publishers: usize,
     subscriber: Subscriber<ipc::Service, Sample, ()>,
     listener: Listener<ipc::Service>,
 }
 
 impl SampleReceiver {
-    /// Opens (or creates) `name` for receiving.
+    /// Opens (or creates) `name`, of at most `max_publishers`, for receiving.
     pub fn open(
         node: &Node<ipc::Service>,
         name: &str,
         buffer: usize,
+        max_publishers: usize,
     ) -> Result<SampleReceiver, IpcError> {
-        let subscriber = sample_service(node, name, buffer)?
+        let subscriber = sample_service(node, name, buffer, max_publishers)?
             .subscriber_builder()
             .buffer_size(buffer)
             .create()
             .map_err(|e| service_error(name, e))?;
-        let listener = event_service(node, name)?
+        let listener = event_service(node, name, max_publishers)?
             .listener_builder()
             .create()
             .map_err(|e| service_error(name, e))?;
         Ok(SampleReceiver {
             name: name.to_owned(),
+            max_publishers,
             subscriber,
             listener,
         })
@@ -211,8 +249,13 @@ impl SampleReceiver {
 
     /// The next queued sample, copied out of shared memory.
     pub fn receive(&self) -> Result<Option<Sample>, IpcError> {
+        Ok(self.receive_from()?.map(|(s, _)| s))
+    }
+
+    /// The next queued sample and the id of the publisher that sent it.
+    pub fn receive_from(&self) -> Result<Option<(Sample, UniquePublisherId)>, IpcError> {
         match self.subscriber.receive() {
-            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(Some(s)) => Ok(Some((*s.payload(), s.header().publisher_id()))),
             Ok(None) => Ok(None),
             Err(e) => Err(IpcError::Transfer {
                 service: self.name.clone(),
@@ -234,7 +277,7 @@ impl SampleReceiver {
 
     /// Publishers currently connected.
     pub fn publishers(&self, node: &Node<ipc::Service>, buffer: usize) -> usize {
-        sample_service(node, &self.name, buffer)
+        sample_service(node, &self.name, buffer, self.max_publishers)
             .map(|s| s.dynamic_config().number_of_publishers())
             .unwrap_or(0)
     }

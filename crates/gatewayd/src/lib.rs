@@ -18,17 +18,23 @@
 //! (`acc_range`: `|ŷ − y| ≤ 0.1·range`, `acc_rel`, RMSE, coverage, NLPD).
 //! Duplicates are dropped, overtaking samples wait in a bounded reorder
 //! buffer, malformed samples are rejected by reason and treated as missing.
-//! After `N` consecutive substitutions, or when the predicted variance
-//! exceeds a bound, the safety hold keeps the position, zeroes the velocity
-//! and ramps the force linearly to zero (`HELD`, `DECAYED`); every output is
-//! clamped to the configured limits.
+//! After `N` consecutive substitutions (the budget, restored only by a run of
+//! real samples), when a prediction is not finite, or when the predicted
+//! variance exceeds a bound, the safety hold keeps the position, zeroes the
+//! velocity and ramps the force linearly to zero (`HELD`, `DECAYED`), and
+//! ramps back out when real samples return. A stream silent for the stream
+//! timeout ends with one sample in that safe state. Every output passes one
+//! gate, the per-channel envelope: finite, within absolute bounds, and within
+//! a largest change from the previous output; a real sample outside the
+//! envelope is rejected as malformed.
 //!
 //! The per-direction logic ([`Direction`]) never reads a clock, so it can be
 //! driven deterministically:
 //!
 //! ```
 //! use tactile_gatewayd::{
-//!     Direction, DirectionEvent, DirectionParams, DirectionSink, SafetyParams, StreamParams,
+//!     Direction, DirectionEvent, DirectionParams, DirectionSink, Envelope, SafetyParams,
+//!     StreamParams,
 //! };
 //! use tactile_predictor::ZeroOrderHold;
 //! use tactile_signal::{Sample, SampleFlags, Schema, Side};
@@ -52,8 +58,11 @@
 //!         resync_gap: 1000, anchor_window: 1000,
 //!     },
 //!     safety: SafetyParams {
-//!         max_predictions: 50, variance_limit: 1.0, force_ramp_ns: 50_000_000,
-//!         output_limit: schema.channels.iter().map(|c| c.limit).collect(),
+//!         max_predictions: 50, recover_samples: 20, variance_limit: 1.0,
+//!         force_ramp_ns: 50_000_000, release_ramp_ns: 20_000_000,
+//!         envelope: schema.channels.iter()
+//!             .map(|c| Envelope { min: -c.limit, max: c.limit, max_step: 0.5 * c.limit })
+//!             .collect(),
 //!     },
 //!     accuracy_range: vec![1.0; n],
 //!     schema,
@@ -95,22 +104,25 @@ mod peer;
 mod predictors;
 mod record;
 mod score;
+mod sink;
 
 pub use clock::{DeadlineTimer, monotonic_ns, wall_ns};
 pub use config::{
-    Config, ConfigError, DemoConfig, DirectionConfig, MetricsConfig, RecordingConfig, Services,
-    WaitStrategy,
+    Config, ConfigError, DemoConfig, DirectionConfig, MetricsConfig, RecorderPolicy,
+    RecordingConfig, Services, WaitStrategy,
 };
 pub use counters::{DirectionCounters, REJECT_REASONS};
 pub use direction::{
-    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, SafetyParams,
-    SafetyReason, StreamParams,
+    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope,
+    SafetyParams, SafetyReason, StreamParams,
 };
 pub use gateway::{Control, ExitReason, Gateway, GatewayError, Summary};
-pub use ipc::{IpcError, SampleReceiver, SampleSender, create_node, stats_service};
+pub use ipc::{
+    IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
+};
 pub use metrics::{
-    ChannelAccuracy, DirectionStats, DirectionStatsWire, PrometheusEndpoint, StatsMessage,
-    StatsSnapshot,
+    ChannelAccuracy, DirectionStats, DirectionStatsWire, GatewayCounters, PrometheusEndpoint,
+    StatsMessage, StatsSnapshot,
 };
 pub use peer::{PeerError, PeerOptions, PeerReport, TraceSource, run_peer};
 pub use predictors::{ChainError, build};

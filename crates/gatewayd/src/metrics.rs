@@ -20,7 +20,7 @@ use tactile_signal::MAX_CHANNELS;
 /// One direction as published on the stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.DirectionStats.v2")]
+#[type_name("tactile.DirectionStats.v3")]
 pub struct DirectionStatsWire {
     /// Side code of the stream.
     pub side: u32,
@@ -48,13 +48,75 @@ pub struct DirectionStatsWire {
     pub rmse: [f64; MAX_CHANNELS],
 }
 
+/// Counters of the gateway outside its two directions.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+pub struct GatewayCounters {
+    /// Output samples iceoryx2 refused to publish, operator then robot stream.
+    pub publish_errors: [u64; 2],
+    /// Records the recorder dropped (its queue full, or the writer failed).
+    pub records_dropped: u64,
+    /// 1 once the recorder has failed: nothing is recorded after.
+    pub recorder_failed: u64,
+    /// SIGHUP reloads that failed (a refused bundle, or a panic while building).
+    pub reload_failures: u64,
+    /// Samples on an input from a publisher other than the one before it
+    /// (a restarted peer, or a second publisher), operator then robot input.
+    pub publisher_changes: [u64; 2],
+}
+
+impl GatewayCounters {
+    /// Name, help text and value of each, for the Prometheus export.
+    fn exported(&self) -> [(&'static str, &'static str, u64); 7] {
+        [
+            (
+                "publish_errors_operator",
+                "Operator-stream outputs iceoryx2 refused to publish.",
+                self.publish_errors[0],
+            ),
+            (
+                "publish_errors_robot",
+                "Robot-stream outputs iceoryx2 refused to publish.",
+                self.publish_errors[1],
+            ),
+            (
+                "records_dropped",
+                "Records the recorder dropped (queue full or writer failed).",
+                self.records_dropped,
+            ),
+            (
+                "recorder_failed",
+                "1 once the recorder failed; nothing is recorded after.",
+                self.recorder_failed,
+            ),
+            (
+                "reload_failures",
+                "Predictor reloads that failed.",
+                self.reload_failures,
+            ),
+            (
+                "publisher_changes_operator",
+                "Operator-input samples from a publisher other than the previous one.",
+                self.publisher_changes[0],
+            ),
+            (
+                "publisher_changes_robot",
+                "Robot-input samples from a publisher other than the previous one.",
+                self.publisher_changes[1],
+            ),
+        ]
+    }
+}
+
 /// The message of the iceoryx2 stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.GatewayStats.v2")]
+#[type_name("tactile.GatewayStats.v3")]
 pub struct StatsMessage {
     /// Nanoseconds since the gateway started.
     pub uptime_ns: u64,
+    /// The gateway's own counters.
+    pub gateway: GatewayCounters,
     /// Operator → robot, then robot → operator.
     pub directions: [DirectionStatsWire; 2],
 }
@@ -121,6 +183,8 @@ pub struct DirectionStats {
 pub struct StatsSnapshot {
     /// Nanoseconds since start.
     pub uptime_ns: u64,
+    /// The gateway's own counters.
+    pub gateway: GatewayCounters,
     /// Operator → robot, then robot → operator.
     pub directions: Vec<DirectionStats>,
 }
@@ -218,9 +282,14 @@ impl DirectionStats {
 
 impl StatsSnapshot {
     /// Reads both directions.
-    pub fn of(uptime_ns: u64, directions: &[Direction; 2]) -> StatsSnapshot {
+    pub fn of(
+        uptime_ns: u64,
+        gateway: GatewayCounters,
+        directions: &[Direction; 2],
+    ) -> StatsSnapshot {
         StatsSnapshot {
             uptime_ns,
+            gateway,
             directions: directions.iter().map(DirectionStats::of).collect(),
         }
     }
@@ -229,6 +298,7 @@ impl StatsSnapshot {
     pub fn wire(&self, directions: &[Direction; 2]) -> StatsMessage {
         StatsMessage {
             uptime_ns: self.uptime_ns,
+            gateway: self.gateway,
             directions: [
                 self.directions[0].wire(&directions[0]),
                 self.directions[1].wire(&directions[1]),
@@ -255,6 +325,10 @@ impl StatsSnapshot {
                     d.side, values[i]
                 );
             }
+        }
+        for (name, help, value) in self.gateway.exported() {
+            counter_header(&mut out, name, help);
+            let _ = writeln!(out, "tactile_{name}_total {value}");
         }
         counter_header(
             &mut out,

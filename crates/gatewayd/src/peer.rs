@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use crate::clock::monotonic_ns;
 use crate::config::Services;
-use crate::ipc::{IpcError, SampleReceiver, SampleSender, create_node};
+use crate::ipc::{IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node};
 use tactile_signal::{
     DelimitedOptions, FormatError, MAX_CHANNELS, Sample, SampleFlags, Schema, Side, Trace,
     read_delimited, read_iotactilesim, read_npy,
@@ -245,21 +245,27 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
     let schema = Schema::paper_default(opts.side);
     let buffer = opts.services.subscriber_buffer;
     let (node, _, _) = create_node(&opts.node_name)?;
-    let tx = SampleSender::open(&node, opts.services.input(opts.side), buffer)?;
-    let rx = SampleReceiver::open(&node, opts.services.output(opts.side.opposite()), buffer)?;
+    let (inputs, outputs) = (opts.services.input_publishers, OUTPUT_PUBLISHERS);
+    let tx = SampleSender::open(&node, opts.services.input(opts.side), buffer, inputs)?;
+    let rx = SampleReceiver::open(
+        &node,
+        opts.services.output(opts.side.opposite()),
+        buffer,
+        outputs,
+    )?;
     let mut report = PeerReport::default();
     let mut received = Vec::new();
     let mut sent_rows = Vec::new();
 
     if let Some(limit) = opts.wait_for_peers {
         let start = monotonic_ns();
-        let own_out = SampleReceiver::open(&node, opts.services.output(opts.side), buffer)
+        let own_out = SampleReceiver::open(&node, opts.services.output(opts.side), buffer, outputs)
             .map(|r| r.name().to_owned())?;
         loop {
             let gateway_in = tx.subscribers(&node, buffer) >= 1;
             let gateway_out = rx.publishers(&node, buffer) >= 1;
             // Our own output stream needs the other peer (plus the probe above).
-            let other = crate::ipc::sample_service(&node, &own_out, buffer)
+            let other = crate::ipc::sample_service(&node, &own_out, buffer, outputs)
                 .map(|s| iceoryx2::prelude::PortFactory::dynamic_config(&s).number_of_subscribers())
                 .unwrap_or(0)
                 >= 1;

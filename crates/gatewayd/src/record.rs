@@ -1,7 +1,7 @@
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::config::RecordingConfig;
@@ -45,20 +45,27 @@ enum Record {
 
 /// Records a session to MCAP on a writer thread, so that compression and
 /// disk I/O never block the forwarding loop. The loop hands records over a
-/// bounded queue; when the queue is full the record is dropped and counted
-/// rather than stall the stream.
+/// bounded queue; when the queue is full, or the writer has failed (a full
+/// disk, an I/O error), the record is dropped and counted rather than stall
+/// the stream. A failure is logged by the writer thread the moment it
+/// happens and stays visible through [`SessionRecorder::failure`].
 #[derive(Debug)]
 pub struct SessionRecorder {
     tx: Option<SyncSender<Record>>,
     dropped: Arc<AtomicU64>,
+    failed: Arc<AtomicBool>,
+    failure: Arc<Mutex<Option<String>>>,
     thread: Option<std::thread::JoinHandle<Result<Vec<PathBuf>, RecordError>>>,
 }
 
 impl SessionRecorder {
     /// Starts recording into `config.directory`; files are named
-    /// `<prefix>-<unix seconds>-<part>.mcap`.
+    /// `<prefix>-<unix ns>-<pid>-<part>.mcap`: two gateways, or two starts
+    /// in one second, never pick the same name (and the signal crate
+    /// creates each file exclusively, so a collision would be an error, not
+    /// an overwrite).
     pub fn start(config: &RecordingConfig, prefix: &str) -> Result<SessionRecorder, RecordError> {
-        let stamp = crate::clock::wall_ns() / 1_000_000_000;
+        let stamp = format!("{}-{}", crate::clock::wall_ns(), std::process::id());
         // The layout, chunking, crash-safe flushing and rotation are the
         // signal crate's; this type only moves the writing off the loop.
         let recorder = RotatingRecorder::new(
@@ -66,6 +73,7 @@ impl SessionRecorder {
             &format!("{prefix}-{stamp}"),
             RecorderOptions {
                 flush_interval_ns: config.flush_interval.as_nanos() as u64,
+                mode: config.mode,
                 ..RecorderOptions::default()
             },
             RotationPolicy {
@@ -75,9 +83,22 @@ impl SessionRecorder {
         )?;
         let (tx, rx) = std::sync::mpsc::sync_channel(config.queue_capacity);
         let flush_interval = config.flush_interval;
+        let failed = Arc::new(AtomicBool::new(false));
+        let failure = Arc::new(Mutex::new(None));
+        let (thread_failed, thread_failure) = (failed.clone(), failure.clone());
         let thread = std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || write_loop(&rx, flush_interval, recorder))
+            .spawn(move || {
+                let result = write_loop(&rx, flush_interval, recorder);
+                if let Err(e) = &result {
+                    tracing::error!("recording failed, later records are dropped: {e}");
+                    if let Ok(mut slot) = thread_failure.lock() {
+                        *slot = Some(e.to_string());
+                    }
+                    thread_failed.store(true, Ordering::Release);
+                }
+                result
+            })
             .map_err(|source| RecordError::Create {
                 path: config.directory.clone(),
                 source,
@@ -85,6 +106,8 @@ impl SessionRecorder {
         Ok(SessionRecorder {
             tx: Some(tx),
             dropped: Arc::new(AtomicU64::new(0)),
+            failed,
+            failure,
             thread: Some(thread),
         })
     }
@@ -124,9 +147,17 @@ impl SessionRecorder {
         });
     }
 
-    /// Records dropped because the queue was full.
+    /// Records dropped because the queue was full or the writer had failed.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// The writer's error, once it has failed (it records nothing after).
+    pub fn failure(&self) -> Option<String> {
+        if !self.failed.load(Ordering::Acquire) {
+            return None;
+        }
+        self.failure.lock().ok().and_then(|f| f.clone())
     }
 
     /// Drains the queue, finishes the file and returns the files written.

@@ -8,24 +8,19 @@ use std::collections::BTreeMap;
 use harness::{PREDICTED, REAL, Scene, read_rows};
 
 const SAMPLES: u64 = 3000;
-/// The harness config's `safety.force-limit`: the gateway clamps forces to it.
+/// The harness config's `safety.force-limit`: a real sample beyond it is
+/// outside the envelope, malformed, and substituted.
 const FORCE_LIMIT: f64 = 20.0;
 /// Force channels of the paper schema (`f_x f_y f_z`).
 const FORCE_CHANNELS: std::ops::Range<usize> = 6..9;
-
-/// What the gateway forwards of a real sample: the values, forces clamped.
-fn forwarded(mut values: [f64; 16]) -> [f64; 16] {
-    for v in &mut values[FORCE_CHANNELS] {
-        *v = v.clamp(-FORCE_LIMIT, FORCE_LIMIT);
-    }
-    values
-}
+/// `SampleFlags::DECAYED`: a real sample the envelope or the hold changed.
+const DECAYED: u32 = 8;
 
 fn check_stream(rx: &std::path::Path, sent: &std::path::Path) {
     let rows = read_rows(rx);
     let truth: BTreeMap<u64, [f64; 16]> = read_rows(sent)
         .into_iter()
-        .map(|r| (r.sequence, forwarded(r.values)))
+        .map(|r| (r.sequence, r.values))
         .collect();
     assert_eq!(truth.len() as u64, SAMPLES);
     let mut seen = BTreeMap::new();
@@ -52,10 +47,18 @@ fn check_stream(rx: &std::path::Path, sent: &std::path::Path) {
             r.sequence,
             r.flags
         );
-        if real {
+        assert!(
+            r.values[FORCE_CHANNELS]
+                .iter()
+                .all(|f| f.is_finite() && f.abs() <= FORCE_LIMIT),
+            "sequence {} force outside the envelope: {:?}",
+            r.sequence,
+            r.values
+        );
+        if real && r.flags & DECAYED == 0 {
             assert_eq!(
                 r.values, truth[&r.sequence],
-                "real sample {} altered (beyond the force clamp)",
+                "real sample {} altered",
                 r.sequence
             );
         } else if r.sequence < SAMPLES {

@@ -3,7 +3,7 @@ use tactile_signal::PredictorId;
 
 use crate::error::{BuildError, PredictError};
 use crate::history::{History, check_outputs, check_sample};
-use crate::predict::Predictor;
+use crate::predict::{OutputRejections, Predictor, check_prediction};
 
 /// The uncertainty gate's bound on the predictive variance.
 ///
@@ -94,6 +94,8 @@ pub struct FallbackChain {
     scratch_variance: Vec<f64>,
     last_source: usize,
     last_ratio: f64,
+    /// Member predictions refused for a non-finite output.
+    rejections: OutputRejections,
 }
 
 impl std::fmt::Debug for FallbackChain {
@@ -149,6 +151,7 @@ impl FallbackChain {
             scratch_variance: vec![0.0; channels],
             last_source: 0,
             last_ratio: 0.0,
+            rejections: OutputRejections::default(),
         })
     }
 
@@ -186,7 +189,26 @@ impl FallbackChain {
             PredictError::NotEnoughHistory { .. }
                 | PredictError::Inference { .. }
                 | PredictError::Gp(_)
+                | PredictError::NonFiniteOutput { .. }
         )
+    }
+
+    /// Refuses a member's output that is not finite (counted), so that the
+    /// chain falls through to the next member instead of publishing it.
+    fn check_member_output(
+        rejections: &mut OutputRejections,
+        mean: &[f64],
+        variance: &[f64],
+    ) -> Result<(), PredictError> {
+        let checked = check_prediction(mean, variance);
+        if let Err(PredictError::NonFiniteOutput { output, .. }) = checked {
+            if output == "mean" {
+                rejections.non_finite_mean += 1;
+            } else {
+                rejections.non_finite_variance += 1;
+            }
+        }
+        checked
     }
 }
 
@@ -232,7 +254,10 @@ impl Predictor for FallbackChain {
                 continue;
             }
             let (m, v) = (&mut self.scratch_mean, &mut self.scratch_variance);
-            match self.members[i].predict_next(seq, m, v) {
+            let predicted = self.members[i]
+                .predict_next(seq, m, v)
+                .and_then(|()| Self::check_member_output(&mut self.rejections, &m[..n], &v[..n]));
+            match predicted {
                 Ok(()) => {
                     let ratio = self.bound.ratio(&v[..n], n);
                     let take = match chosen {
@@ -300,7 +325,10 @@ impl Predictor for FallbackChain {
                 continue;
             }
             let (m, v) = (&mut self.scratch_mean, &mut self.scratch_variance);
-            match self.members[i].forecast(steps, m, v) {
+            let predicted = self.members[i].forecast(steps, m, v).and_then(|()| {
+                Self::check_member_output(&mut self.rejections, &m[..len], &v[..len])
+            });
+            match predicted {
                 Ok(()) => {
                     let ratio = self.bound.ratio(&v[..len], self.channels);
                     mean[..len].copy_from_slice(&m[..len]);
@@ -350,6 +378,12 @@ impl Predictor for FallbackChain {
             }
         }
         Ok(())
+    }
+
+    fn output_rejections(&self) -> OutputRejections {
+        self.members
+            .iter()
+            .fold(self.rejections, |sum, m| sum.plus(m.output_rejections()))
     }
 
     fn reset(&mut self) {

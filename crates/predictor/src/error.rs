@@ -42,6 +42,17 @@ pub enum PredictError {
         /// The value.
         value: f64,
     },
+    /// A prediction's mean or variance is NaN or infinite: the predictor's
+    /// output is refused as a whole (a chain falls through to its next member).
+    #[error("predicted {output} of channel {channel} is not finite ({value})")]
+    NonFiniteOutput {
+        /// `mean` or `variance`.
+        output: &'static str,
+        /// Column index of the channel.
+        channel: usize,
+        /// The value.
+        value: f64,
+    },
     /// `observe`/`predict_next` skipped sequence numbers: every sample after
     /// the first must be observed or predicted, in order.
     #[error("sequence gap: expected sample {expected}, got {found}")]

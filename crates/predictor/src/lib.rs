@@ -98,5 +98,5 @@ pub use error::{BuildError, BundleError, InferenceFault, PredictError};
 pub use extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHold};
 pub use gp::{GpConfig, OnlineGpPredictor, RefitMode};
 pub use onnx::{LSTM_REPLAY, OnnxPredictor};
-pub use predict::Predictor;
+pub use predict::{OutputRejections, Predictor, check_prediction};
 pub use spec::{GpSpec, PredictorSpec, build};

@@ -2,6 +2,46 @@ use tactile_signal::PredictorId;
 
 use crate::error::PredictError;
 
+/// Counts of member predictions refused for a non-finite output, by which
+/// output was not finite (the mean is checked first).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct OutputRejections {
+    /// A mean value was NaN or infinite.
+    pub non_finite_mean: u64,
+    /// The mean was finite, a variance was NaN or infinite.
+    pub non_finite_variance: u64,
+}
+
+impl OutputRejections {
+    /// Sums two counts.
+    pub fn plus(self, other: OutputRejections) -> OutputRejections {
+        OutputRejections {
+            non_finite_mean: self.non_finite_mean + other.non_finite_mean,
+            non_finite_variance: self.non_finite_variance + other.non_finite_variance,
+        }
+    }
+}
+
+/// The first non-finite value of a prediction, mean before variance, as the
+/// error that refuses it.
+pub fn check_prediction(mean: &[f64], variance: &[f64]) -> Result<(), PredictError> {
+    let first = |output: &'static str, values: &[f64]| {
+        values
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(channel, &value)| PredictError::NonFiniteOutput {
+                output,
+                channel,
+                value,
+            })
+    };
+    match first("mean", mean).or_else(|| first("variance", variance)) {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
 /// A predictor of one side's next samples, fed the samples that arrive.
 ///
 /// The predictor keeps a history of consecutive samples: real ones
@@ -64,6 +104,15 @@ pub trait Predictor: Send {
     /// prediction is cheap).
     fn prepare(&mut self) -> Result<(), PredictError> {
         Ok(())
+    }
+
+    /// Predictions that a member of this predictor made but that were not
+    /// used because their mean or variance was not finite, since
+    /// construction. Only a [`FallbackChain`](crate::FallbackChain) falls
+    /// through; a single predictor reports nothing here (its caller sees the
+    /// output itself).
+    fn output_rejections(&self) -> OutputRejections {
+        OutputRejections::default()
     }
 
     /// Forget the history (and any carried network state); the next

@@ -2,8 +2,8 @@
 
 use proptest::prelude::*;
 use tactile_predictor::{
-    BuildError, FallbackChain, LinearExtrapolation, PredictError, Predictor, PredictorSpec,
-    VarianceBound, ZeroOrderHold, build,
+    BuildError, FallbackChain, LinearExtrapolation, OutputRejections, PredictError, Predictor,
+    PredictorSpec, VarianceBound, ZeroOrderHold, build,
 };
 use tactile_signal::{PredictorId, Schema, Side};
 
@@ -66,6 +66,52 @@ fn members_that_cannot_predict_yet_are_skipped() {
         c.correct(6, &[6.0, 2.0]),
         Err(PredictError::NotProvisional { seq: 6 })
     ));
+}
+
+#[test]
+fn a_member_whose_prediction_is_not_finite_falls_through_and_is_counted() {
+    // Finite samples whose extrapolation overflows: 2·x₁ − x₀ = 3e308 = inf.
+    let mut c = chain(VarianceBound::Scalar(1e300));
+    c.observe(0, &[-1e308, 0.0]).unwrap();
+    c.observe(1, &[1e308, 0.0]).unwrap();
+    let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+    c.predict_next(2, &mut m, &mut v).unwrap();
+    assert_eq!(c.last_source(), PredictorId::Zoh);
+    assert_eq!(m, [1e308, 0.0]);
+    assert!(v.iter().all(|v| v.is_finite()));
+    assert_eq!(
+        c.output_rejections(),
+        OutputRejections {
+            non_finite_mean: 1,
+            non_finite_variance: 0
+        }
+    );
+    // The refused member restarts from the next real sample.
+    for seq in 3..6 {
+        c.observe(seq, &[seq as f64, 0.0]).unwrap();
+    }
+    c.predict_next(6, &mut m, &mut v).unwrap();
+    assert_eq!(c.last_source(), PredictorId::Linear);
+    assert_eq!(m, [6.0, 0.0]);
+
+    // A chain whose every member overflows refuses the prediction.
+    let mut alone = FallbackChain::new(
+        vec![Box::new(LinearExtrapolation::new(2, 8).unwrap())],
+        VarianceBound::Scalar(1.0),
+    )
+    .unwrap();
+    alone.observe(0, &[-1e308, 0.0]).unwrap();
+    alone.observe(1, &[1e308, 0.0]).unwrap();
+    assert!(matches!(
+        alone.predict_next(2, &mut m, &mut v),
+        Err(PredictError::NonFiniteOutput {
+            output: "mean",
+            channel: 0,
+            ..
+        })
+    ));
+    // Nothing of the refused prediction stays: the stream goes on at 2.
+    alone.observe(2, &[1.0, 0.0]).unwrap();
 }
 
 #[test]

@@ -137,6 +137,6 @@ pub use windows::{
     Normalisation, Split, SplitFractions, SupervisedData, WindowError, WindowSpec, Windows, windows,
 };
 pub use wire::{
-    MAX_CHANNELS, PredictorId, Reject, RejectReason, SAMPLE_LAYOUT, SAMPLE_SIZE, SAMPLE_TYPE_NAME,
-    Sample, SampleFlags, WIRE_VERSION, WireError,
+    MAX_CHANNELS, MAX_SEQUENCE, PredictorId, Reject, RejectReason, SAMPLE_LAYOUT, SAMPLE_SIZE,
+    SAMPLE_TYPE_NAME, Sample, SampleFlags, WIRE_VERSION, WireError,
 };

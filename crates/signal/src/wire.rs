@@ -30,7 +30,7 @@ pub const SAMPLE_TYPE_NAME: &str = "tactile.Sample.v1";
 /// | 3      | 1    | `predictor`      |
 /// | 4      | 4    | `flags`          |
 /// | 8      | 4    | `channel_count`  |
-/// | 12     | 4    | padding (zero)   |
+/// | 12     | 4    | `reserved` (0)   |
 /// | 16     | 8    | `sequence`       |
 /// | 24     | 8    | `source_time_ns` |
 /// | 32     | 128  | `values`         |
@@ -49,6 +49,10 @@ pub struct Sample {
     pub flags: u32,
     /// Number of meaningful entries in `values` and `variance`.
     pub channel_count: u32,
+    /// Zero. An explicit field where `repr(C)` would leave padding, so that
+    /// every byte of a sample is initialised (a payload shares memory with
+    /// other processes, and reading padding is undefined behaviour).
+    pub reserved: u32,
     /// Per-side sequence number, one per millisecond tick.
     pub sequence: u64,
     /// The producer's clock, in nanoseconds.
@@ -67,11 +71,19 @@ const _: () = {
     assert!(offset_of!(Sample, predictor) == 3);
     assert!(offset_of!(Sample, flags) == 4);
     assert!(offset_of!(Sample, channel_count) == 8);
+    assert!(offset_of!(Sample, reserved) == 12);
     assert!(offset_of!(Sample, sequence) == 16);
     assert!(offset_of!(Sample, source_time_ns) == 24);
     assert!(offset_of!(Sample, values) == 32);
     assert!(offset_of!(Sample, variance) == 32 + 8 * MAX_CHANNELS);
+    // No padding: the fields fill the size exactly.
+    assert!(2 + 1 + 1 + 4 + 4 + 4 + 8 + 8 + 16 * MAX_CHANNELS == SAMPLE_SIZE);
 };
+
+/// The highest sequence number a valid sample carries (2⁶² − 1: at one
+/// sample per millisecond, over a hundred million years). Below it, every
+/// sum the gateway forms of a sequence and a window fits a `u64`.
+pub const MAX_SEQUENCE: u64 = (1 << 62) - 1;
 
 /// A textual description of the layout, stored as the MCAP schema record.
 pub const SAMPLE_LAYOUT: &str = "\
@@ -81,7 +93,7 @@ offset 2   u8        side            (0 operator, 1 robot)
 offset 3   u8        predictor       (0 none, 1 zoh, 2 linear, 3 gp, 4 fc, 5 resnet, 6 lstm, 7 hold)
 offset 4   u32       flags           (1 real, 2 predicted, 4 held, 8 decayed, 16 late)
 offset 8   u32       channel_count   (<= 16)
-offset 12  [u8; 4]   padding         (zero)
+offset 12  u32       reserved        (zero)
 offset 16  u64       sequence
 offset 24  u64       source_time_ns
 offset 32  [f64; 16] values          (first channel_count meaningful)
@@ -96,6 +108,7 @@ impl Default for Sample {
             predictor: PredictorId::None as u8,
             flags: 0,
             channel_count: 0,
+            reserved: 0,
             sequence: 0,
             source_time_ns: 0,
             values: [0.0; MAX_CHANNELS],
@@ -181,7 +194,8 @@ impl Sample {
         SampleFlags::from_bits_retain(self.flags)
     }
 
-    /// Checks the sample against `schema`, in this order: version, side,
+    /// Checks the sample against `schema`, in this order: version, sequence
+    /// (at most [`MAX_SEQUENCE`]), side,
     /// flags, predictor, channel count, then each value (finite, within
     /// `limit`) and each variance (finite, `>= 0`).
     pub fn validate(&self, schema: &Schema) -> Result<(), Reject> {
@@ -195,6 +209,9 @@ impl Sample {
             return reject(RejectReason::BadVersion {
                 found: self.version,
             });
+        }
+        if self.sequence > MAX_SEQUENCE {
+            return reject(RejectReason::SequenceOutOfRange);
         }
         if self.side != schema.side.as_u8() {
             return reject(RejectReason::WrongSide { found: self.side });
@@ -234,7 +251,13 @@ impl Sample {
         Ok(())
     }
 
-    /// The little-endian encoding (the MCAP message body); padding is zero.
+    /// Zeroes [`Sample::reserved`]: a publisher's last step, so that nothing
+    /// a peer put there travels on.
+    pub fn clear_reserved(&mut self) {
+        self.reserved = 0;
+    }
+
+    /// The little-endian encoding (the MCAP message body).
     pub fn to_le_bytes(&self) -> [u8; SAMPLE_SIZE] {
         let mut out = [0u8; SAMPLE_SIZE];
         out[0..2].copy_from_slice(&self.version.to_le_bytes());
@@ -242,6 +265,7 @@ impl Sample {
         out[3] = self.predictor;
         out[4..8].copy_from_slice(&self.flags.to_le_bytes());
         out[8..12].copy_from_slice(&self.channel_count.to_le_bytes());
+        out[12..16].copy_from_slice(&self.reserved.to_le_bytes());
         out[16..24].copy_from_slice(&self.sequence.to_le_bytes());
         out[24..32].copy_from_slice(&self.source_time_ns.to_le_bytes());
         for (i, v) in self.values.iter().chain(&self.variance).enumerate() {
@@ -273,6 +297,7 @@ impl Sample {
             predictor: bytes[3],
             flags: u32_at(4),
             channel_count: u32_at(8),
+            reserved: u32_at(12),
             sequence: u64_at(16),
             source_time_ns: u64_at(24),
             values: [0.0; MAX_CHANNELS],
@@ -369,7 +394,10 @@ impl SampleFlags {
     pub const PREDICTED: SampleFlags = SampleFlags(2);
     /// A sample held by the safety hold.
     pub const HELD: SampleFlags = SampleFlags(4);
-    /// A sample whose force was decayed towards zero by the safety hold.
+    /// A sample whose values were pulled towards the safe state: force
+    /// decayed by the safety hold, the blend out of the hold, or a value
+    /// limited by the output envelope (a `REAL | DECAYED` sample is not the
+    /// measured value).
     pub const DECAYED: SampleFlags = SampleFlags(8);
     /// A real sample that arrived after its deadline.
     pub const LATE: SampleFlags = SampleFlags(16);
@@ -492,11 +520,20 @@ pub enum RejectReason {
         /// The byte found.
         id: u8,
     } = 8,
+    /// A value lies outside the receiver's output envelope (its bounds, or
+    /// its largest change from the previous sample); the wire itself cannot
+    /// tell, the gateway does.
+    OutsideEnvelope {
+        /// Channel index.
+        channel: u8,
+    } = 9,
+    /// `sequence` exceeds [`MAX_SEQUENCE`].
+    SequenceOutOfRange = 10,
 }
 
 impl RejectReason {
     /// Every label, indexed by `code() - 1`, for pre-registering counters.
-    pub const LABELS: [&'static str; 8] = [
+    pub const LABELS: [&'static str; 10] = [
         "bad_version",
         "wrong_side",
         "wrong_channel_count",
@@ -505,9 +542,11 @@ impl RejectReason {
         "bad_variance",
         "unknown_flags",
         "unknown_predictor",
+        "outside_envelope",
+        "sequence_out_of_range",
     ];
 
-    /// A stable numeric code, 1..=8.
+    /// A stable numeric code, 1..=10.
     pub const fn code(&self) -> u8 {
         match self {
             RejectReason::BadVersion { .. } => 1,
@@ -518,6 +557,8 @@ impl RejectReason {
             RejectReason::BadVariance { .. } => 6,
             RejectReason::UnknownFlags { .. } => 7,
             RejectReason::UnknownPredictor { .. } => 8,
+            RejectReason::OutsideEnvelope { .. } => 9,
+            RejectReason::SequenceOutOfRange => 10,
         }
     }
 
@@ -531,7 +572,8 @@ impl RejectReason {
         match self {
             RejectReason::NonFinite { channel }
             | RejectReason::OutOfRange { channel }
-            | RejectReason::BadVariance { channel } => Some(*channel),
+            | RejectReason::BadVariance { channel }
+            | RejectReason::OutsideEnvelope { channel } => Some(*channel),
             _ => None,
         }
     }
@@ -556,6 +598,12 @@ impl fmt::Display for RejectReason {
             }
             RejectReason::UnknownFlags { bits } => write!(f, "undefined flag bits {bits:#x}"),
             RejectReason::UnknownPredictor { id } => write!(f, "unknown predictor id {id}"),
+            RejectReason::OutsideEnvelope { channel } => {
+                write!(f, "channel {channel} is outside the output envelope")
+            }
+            RejectReason::SequenceOutOfRange => {
+                write!(f, "sequence number above {MAX_SEQUENCE}")
+            }
         }
     }
 }

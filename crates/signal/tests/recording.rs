@@ -2,8 +2,9 @@ use std::path::Path;
 use std::process::Command;
 
 use tactile_signal::{
-    PredictorId, Recorder, RecorderOptions, RecordingCompression, RotatingRecorder, RotationPolicy,
-    SAMPLE_ENCODING, Sample, SampleFlags, SampleTopic, Schema, Side, read_recording,
+    PredictorId, Recorder, RecorderOptions, RecordingCompression, RecordingError, RotatingRecorder,
+    RotationPolicy, SAMPLE_ENCODING, Sample, SampleFlags, SampleTopic, Schema, Side,
+    read_recording,
 };
 
 fn sample(side: Side, seq: u64) -> Sample {
@@ -119,6 +120,7 @@ fn a_recording_cut_off_by_a_crash_keeps_everything_up_to_the_last_flush() {
         // and the final explicit flush close them.
         chunk_size: 64 << 20,
         flush_interval_ns: 100_000_000,
+        ..RecorderOptions::default()
     };
     record(&path, &options, false);
     let rec = read_recording(&path).unwrap();
@@ -239,4 +241,55 @@ print(json.dumps(counts, sort_keys=True))
         serde_json::json!({"/events": 10, "/operator/in": 1000, "/operator/out": 1000,
                            "/robot/in": 1000, "/robot/out": 1000, "/stats": 4})
     );
+}
+
+#[test]
+fn a_recording_is_private_and_never_overwrites_an_existing_file() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("private.mcap");
+    let options = RecorderOptions::default();
+    Recorder::create(&path, &options)
+        .unwrap()
+        .finish_synced()
+        .unwrap();
+    let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
+    let before = std::fs::read(&path).unwrap();
+    let again = Recorder::create(&path, &options);
+    assert!(
+        matches!(&again, Err(RecordingError::Io { source, .. }) if source.kind() == std::io::ErrorKind::AlreadyExists),
+        "{again:?}"
+    );
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        before,
+        "the file was touched"
+    );
+    let shared = dir.path().join("shared.mcap");
+    Recorder::create(
+        &shared,
+        &RecorderOptions {
+            mode: 0o640,
+            ..options
+        },
+    )
+    .unwrap()
+    .finish_synced()
+    .unwrap();
+    let mode = std::fs::metadata(&shared).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o640 & !umask());
+}
+
+/// The process umask (read by setting and restoring it is racy; the
+/// default of 022 is assumed unless /proc says otherwise).
+fn umask() -> u32 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("Umask:"))
+                .and_then(|v| u32::from_str_radix(v.trim(), 8).ok())
+        })
+        .unwrap_or(0o022)
 }

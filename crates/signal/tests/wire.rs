@@ -1,7 +1,7 @@
 use proptest::prelude::*;
 use tactile_signal::{
-    MAX_CHANNELS, PredictorId, RejectReason, SAMPLE_SIZE, Sample, SampleFlags, Schema, Side,
-    WIRE_VERSION, WireError,
+    MAX_CHANNELS, MAX_SEQUENCE, PredictorId, RejectReason, SAMPLE_SIZE, Sample, SampleFlags,
+    Schema, Side, WIRE_VERSION, WireError,
 };
 
 #[test]
@@ -39,14 +39,33 @@ fn a_real_sample_encodes_to_the_documented_byte_layout() {
 
 #[test]
 fn in_memory_bytes_match_the_little_endian_encoding_on_this_host() {
-    let s = Sample::real(Side::Operator, 7, 9, &[1.0, -2.0, 3.0]).unwrap();
-    // SAFETY: Sample is repr(C), Copy, and built from Default so its padding
-    // bytes are whatever the compiler wrote; only the non-padding ranges are read.
+    let mut s = Sample::real(Side::Operator, 7, 9, &[1.0, -2.0, 3.0]).unwrap();
+    s.reserved = 0xdead_beef;
+    // SAFETY: `Sample` is `repr(C)` and `Copy`, and has no padding (its
+    // fields fill SAMPLE_SIZE exactly, asserted at compile time in the wire
+    // module), so every one of its bytes is initialised and any byte array
+    // is a valid `[u8; SAMPLE_SIZE]`.
     let raw: [u8; SAMPLE_SIZE] = unsafe { std::mem::transmute(s) };
     let le = s.to_le_bytes();
     if cfg!(target_endian = "little") {
-        assert_eq!(&raw[0..12], &le[0..12]);
-        assert_eq!(&raw[16..], &le[16..]);
+        assert_eq!(raw, le);
+    }
+    assert_eq!(Sample::from_le_bytes(&le).unwrap(), s);
+    s.clear_reserved();
+    assert_eq!(&s.to_le_bytes()[12..16], &[0; 4]);
+}
+
+#[test]
+fn a_sequence_above_the_maximum_is_refused() {
+    let schema = Schema::paper_default(Side::Operator);
+    let mut s = Sample::real(Side::Operator, MAX_SEQUENCE, 0, &[0.1; 9]).unwrap();
+    assert_eq!(s.validate(&schema), Ok(()));
+    for seq in [MAX_SEQUENCE + 1, u64::MAX] {
+        s.sequence = seq;
+        assert_eq!(
+            s.validate(&schema).unwrap_err().reason,
+            RejectReason::SequenceOutOfRange
+        );
     }
 }
 
@@ -126,11 +145,13 @@ fn validation_names_each_reason_with_a_stable_code() {
         RejectReason::BadVariance { channel: 0 },
         RejectReason::UnknownFlags { bits: 0 },
         RejectReason::UnknownPredictor { id: 0 },
+        RejectReason::OutsideEnvelope { channel: 0 },
+        RejectReason::SequenceOutOfRange,
     ]
     .iter()
     .map(|r| r.code())
     .collect();
-    assert_eq!(codes, (1..=8).collect::<Vec<u8>>());
+    assert_eq!(codes, (1..=10).collect::<Vec<u8>>());
     assert_eq!(
         RejectReason::OutOfRange { channel: 1 }.label(),
         "out_of_range"

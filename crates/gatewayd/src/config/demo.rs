@@ -1,8 +1,6 @@
 //! Validation of `[demo]`: what `gatewayd --demo`'s peers replay and how
 //! their link is impaired.
 
-use std::time::Duration;
-
 use super::raw::RawDemo;
 use super::resolve::Resolver;
 use super::{ConfigError, DemoConfig};
@@ -10,7 +8,11 @@ use crate::peer::TraceSource;
 
 impl Resolver<'_> {
     pub(super) fn demo(&self, d: &RawDemo) -> Result<DemoConfig, ConfigError> {
-        let duration = Duration::from_secs_f64(self.positive("demo.duration-s", d.duration_s)?);
+        let duration = self.duration(
+            "demo.duration-s",
+            self.positive("demo.duration-s", d.duration_s)?,
+            1e9,
+        )?;
         let parsed = TraceSource::parse(&d.trace, tactile_sim::Task::TappingMaxStiffnessZ, d.seed)
             .map_err(|e| self.invalid("demo.trace", e))?;
         let trace = match parsed {

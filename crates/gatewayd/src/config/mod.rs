@@ -66,6 +66,17 @@ pub enum WaitStrategy {
     Event,
 }
 
+/// What the gateway does when the recorder fails (a full disk, an I/O error).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecorderPolicy {
+    /// Log it, export it, and keep forwarding without a recording.
+    #[default]
+    KeepForwarding,
+    /// Log it and exit non-zero: no stream without its recording.
+    Exit,
+}
+
 /// The iceoryx2 service names.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Services {
@@ -81,6 +92,8 @@ pub struct Services {
     pub stats: String,
     /// Queue depth of every subscriber.
     pub subscriber_buffer: usize,
+    /// Publishers each input service admits (an output admits one: the gateway).
+    pub input_publishers: usize,
 }
 
 impl Services {
@@ -123,6 +136,10 @@ pub struct RecordingConfig {
     pub flush_interval: Duration,
     /// Records buffered between the loop and the writer thread.
     pub queue_capacity: usize,
+    /// What a recorder failure does to the gateway.
+    pub on_failure: RecorderPolicy,
+    /// Unix permission bits of each recording file.
+    pub mode: u32,
 }
 
 /// Metrics settings.

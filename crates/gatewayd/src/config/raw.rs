@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use serde::Deserialize;
 use tactile_predictor::PredictorSpec;
 
-use super::WaitStrategy;
+use super::{RecorderPolicy, WaitStrategy};
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -69,6 +69,7 @@ pub(super) struct RawServices {
     pub(super) robot_out: Option<String>,
     pub(super) stats: Option<String>,
     pub(super) subscriber_buffer: usize,
+    pub(super) input_publishers: usize,
 }
 
 impl Default for RawServices {
@@ -80,6 +81,7 @@ impl Default for RawServices {
             robot_out: None,
             stats: None,
             subscriber_buffer: 1024,
+            input_publishers: 1,
         }
     }
 }
@@ -106,13 +108,32 @@ impl Default for RawDirection {
 }
 
 /// Every safety limit is required: none has a default that suits every robot.
+/// The envelope is given per channel kind (`<kind>-limit`, `<kind>-step`),
+/// with optional per-channel overrides under `envelope.<channel>`.
 #[derive(Debug, Default, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub(super) struct RawSafety {
     pub(super) max_predictions: Option<u32>,
+    pub(super) recover_samples: Option<u32>,
     pub(super) variance_limit: Option<f64>,
     pub(super) force_ramp_ms: Option<f64>,
+    pub(super) release_ramp_ms: Option<f64>,
+    pub(super) position_limit: Option<f64>,
+    pub(super) velocity_limit: Option<f64>,
     pub(super) force_limit: Option<f64>,
+    pub(super) position_step: Option<f64>,
+    pub(super) velocity_step: Option<f64>,
+    pub(super) force_step: Option<f64>,
+    pub(super) envelope: BTreeMap<String, RawEnvelope>,
+}
+
+/// One channel's envelope override; what is left out keeps the kind's value.
+#[derive(Debug, Default, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub(super) struct RawEnvelope {
+    pub(super) min: Option<f64>,
+    pub(super) max: Option<f64>,
+    pub(super) max_step: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -124,6 +145,9 @@ pub(super) struct RawRecording {
     pub(super) rotate_interval_s: f64,
     pub(super) flush_interval_ms: f64,
     pub(super) queue_capacity: usize,
+    pub(super) on_failure: RecorderPolicy,
+    /// Octal digits, as a string: TOML has no octal literal a reader expects.
+    pub(super) mode: String,
 }
 
 impl Default for RawRecording {
@@ -135,6 +159,8 @@ impl Default for RawRecording {
             rotate_interval_s: 600.0,
             flush_interval_ms: 500.0,
             queue_capacity: 65536,
+            on_failure: RecorderPolicy::KeepForwarding,
+            mode: "600".into(),
         }
     }
 }

@@ -11,6 +11,12 @@ use super::{Config, ConfigError, MetricsConfig, RecordingConfig, Services};
 use crate::direction::StreamParams;
 use tactile_signal::Side;
 
+/// The longest duration any field may name: one day.
+const MAX_DURATION_NS: f64 = 86_400e9;
+
+/// The largest `gateway.resync-gap`.
+const MAX_RESYNC_GAP: u64 = 100_000;
+
 /// The file being resolved: named in errors, and the base of relative paths.
 pub(super) struct Resolver<'a> {
     pub(super) path: &'a Path,
@@ -62,6 +68,40 @@ impl<'a> Resolver<'a> {
         }
     }
 
+    /// `value` units of `unit_ns` nanoseconds as whole nanoseconds: at
+    /// least 1 ns (a period that rounds to zero would spin forever) and at
+    /// most a day (beyond it sums with a clock reading could overflow).
+    pub(super) fn duration_ns(
+        &self,
+        field: &str,
+        value: f64,
+        unit_ns: f64,
+    ) -> Result<u64, ConfigError> {
+        let ns = (value * unit_ns).round();
+        if ns.is_finite() && (1.0..=MAX_DURATION_NS).contains(&ns) {
+            Ok(ns as u64)
+        } else {
+            Err(self.invalid(
+                field,
+                format!(
+                    "must be between 1 ns and one day, got {value} ({} ns)",
+                    value * unit_ns
+                ),
+            ))
+        }
+    }
+
+    /// As [`Resolver::duration_ns`], as a [`Duration`].
+    pub(super) fn duration(
+        &self,
+        field: &str,
+        value: f64,
+        unit_ns: f64,
+    ) -> Result<Duration, ConfigError> {
+        self.duration_ns(field, value, unit_ns)
+            .map(Duration::from_nanos)
+    }
+
     pub(super) fn probability(&self, field: &str, value: f64) -> Result<f64, ConfigError> {
         if (0.0..=1.0).contains(&value) {
             Ok(value)
@@ -89,7 +129,7 @@ impl<'a> Resolver<'a> {
                 format!("not a valid iceoryx2 node name ({e:?})"),
             )
         })?;
-        let (stream, lead_us) = self.gateway(g)?;
+        let (stream, lead_ns) = self.gateway(g)?;
         let services = self.services(&raw.services)?;
         let operator = self.direction("operator", Side::Operator, &raw.operator, &stream)?;
         let robot = self.direction("robot", Side::Robot, &raw.robot, &stream)?;
@@ -97,7 +137,7 @@ impl<'a> Resolver<'a> {
             source: self.path.to_owned(),
             node_name: g.node_name.clone(),
             wait: g.wait,
-            deadline_lead_ns: (lead_us * 1e3).round() as u64,
+            deadline_lead_ns: lead_ns,
             services,
             operator,
             robot,
@@ -107,8 +147,8 @@ impl<'a> Resolver<'a> {
         })
     }
 
-    /// The per-stream settings of `[gateway]`, and the deadline lead in µs.
-    fn gateway(&self, g: &RawGateway) -> Result<(StreamParams, f64), ConfigError> {
+    /// The per-stream settings of `[gateway]`, and the deadline lead in ns.
+    fn gateway(&self, g: &RawGateway) -> Result<(StreamParams, u64), ConfigError> {
         let period_us = self.positive(
             "gateway.sample-period-us",
             self.required("gateway.sample-period-us", &g.sample_period_us)?,
@@ -119,6 +159,19 @@ impl<'a> Resolver<'a> {
         )?;
         let timeout_ms = self.positive("gateway.stream-timeout-ms", g.stream_timeout_ms)?;
         let lead_us = self.non_negative("gateway.deadline-lead-us", g.deadline_lead_us)?;
+        let period_ns = self.duration_ns("gateway.sample-period-us", period_us, 1e3)?;
+        // A zero slack is allowed; anything else goes through the same bound.
+        let slack_ns = if slack_us == 0.0 {
+            0
+        } else {
+            self.duration_ns("gateway.deadline-slack-us", slack_us, 1e3)?
+        };
+        let lead_ns = if lead_us == 0.0 {
+            0
+        } else {
+            self.duration_ns("gateway.deadline-lead-us", lead_us, 1e3)?
+        };
+        let stream_timeout_ns = self.duration_ns("gateway.stream-timeout-ms", timeout_ms, 1e6)?;
         if lead_us > period_us {
             return Err(self.invalid(
                 "gateway.deadline-lead-us",
@@ -143,13 +196,21 @@ impl<'a> Resolver<'a> {
                 "must be at least gateway.reorder-capacity",
             ));
         }
-        if g.anchor_window == 0 {
-            return Err(self.invalid("gateway.anchor-window", "must be at least 1"));
+        // A forward jump within the gap is substituted at once, one
+        // prediction per skipped sequence number: the gap bounds that work.
+        if g.resync_gap > MAX_RESYNC_GAP {
+            return Err(self.invalid(
+                "gateway.resync-gap",
+                format!("must be at most {MAX_RESYNC_GAP}, got {}", g.resync_gap),
+            ));
+        }
+        if !(1..=1 << 20).contains(&g.anchor_window) {
+            return Err(self.invalid("gateway.anchor-window", "must lie in 1..=1048576"));
         }
         let stream = StreamParams {
-            period_ns: (period_us * 1e3).round() as u64,
-            slack_ns: (slack_us * 1e3).round() as u64,
-            stream_timeout_ns: (timeout_ms * 1e6).round() as u64,
+            period_ns,
+            slack_ns,
+            stream_timeout_ns,
             reorder_capacity: g.reorder_capacity,
             score_window: g.score_window,
             forward_late: g.forward_late,
@@ -157,7 +218,7 @@ impl<'a> Resolver<'a> {
             resync_gap: g.resync_gap,
             anchor_window: g.anchor_window,
         };
-        Ok((stream, lead_us))
+        Ok((stream, lead_ns))
     }
 
     fn services(&self, s: &RawServices) -> Result<Services, ConfigError> {
@@ -168,6 +229,7 @@ impl<'a> Resolver<'a> {
             robot_out: self.service("services.robot-out", &s.robot_out)?,
             stats: self.service("services.stats", &s.stats)?,
             subscriber_buffer: s.subscriber_buffer,
+            input_publishers: s.input_publishers,
         };
         let names = [
             ("services.operator-in", &services.operator_in),
@@ -181,6 +243,9 @@ impl<'a> Resolver<'a> {
                 return Err(self.invalid(field, format!("`{name}` is used twice")));
             }
         }
+        if !(1..=8).contains(&services.input_publishers) {
+            return Err(self.invalid("services.input-publishers", "must lie in 1..=8"));
+        }
         if !(16..=65536).contains(&services.subscriber_buffer) {
             return Err(self.invalid("services.subscriber-buffer", "must lie in 16..=65536"));
         }
@@ -192,8 +257,17 @@ impl<'a> Resolver<'a> {
             return Ok(None);
         }
         let rotate_size_mb = self.positive("recording.rotate-size-mb", r.rotate_size_mb)?;
-        let rotate_interval_s =
-            self.positive("recording.rotate-interval-s", r.rotate_interval_s)?;
+        if !(0.001..=1e6).contains(&rotate_size_mb) {
+            return Err(self.invalid(
+                "recording.rotate-size-mb",
+                format!("must lie in 0.001..=1000000, got {rotate_size_mb}"),
+            ));
+        }
+        let rotate_interval = self.duration(
+            "recording.rotate-interval-s",
+            self.positive("recording.rotate-interval-s", r.rotate_interval_s)?,
+            1e9,
+        )?;
         let flush_ms = self.positive("recording.flush-interval-ms", r.flush_interval_ms)?;
         if flush_ms > 1000.0 {
             return Err(self.invalid(
@@ -201,15 +275,29 @@ impl<'a> Resolver<'a> {
                 "must be at most 1000 so a crash loses at most one second",
             ));
         }
+        let mode = u32::from_str_radix(&r.mode, 8)
+            .ok()
+            .filter(|m| *m <= 0o777 && m & 0o600 == 0o600 && m & 0o002 == 0)
+            .ok_or_else(|| {
+                self.invalid(
+                    "recording.mode",
+                    format!(
+                        "`{}` is not octal permission bits with owner read-write and no world write (e.g. \"600\")",
+                        r.mode
+                    ),
+                )
+            })?;
         if !(1024..=1 << 22).contains(&r.queue_capacity) {
             return Err(self.invalid("recording.queue-capacity", "must lie in 1024..=4194304"));
         }
         Ok(Some(RecordingConfig {
             directory: self.base.join(&r.directory),
             rotate_size_bytes: (rotate_size_mb * 1e6) as u64,
-            rotate_interval: Duration::from_secs_f64(rotate_interval_s),
-            flush_interval: Duration::from_secs_f64(flush_ms / 1e3),
+            rotate_interval,
+            flush_interval: self.duration("recording.flush-interval-ms", flush_ms, 1e6)?,
             queue_capacity: r.queue_capacity,
+            on_failure: r.on_failure,
+            mode,
         }))
     }
 
@@ -235,12 +323,16 @@ impl<'a> Resolver<'a> {
             }
         };
         Ok(MetricsConfig {
-            stats_interval: Duration::from_secs_f64(
-                self.positive("metrics.stats-interval-ms", m.stats_interval_ms)? / 1e3,
-            ),
-            log_interval: Duration::from_secs_f64(
+            stats_interval: self.duration(
+                "metrics.stats-interval-ms",
+                self.positive("metrics.stats-interval-ms", m.stats_interval_ms)?,
+                1e6,
+            )?,
+            log_interval: self.duration(
+                "metrics.log-interval-s",
                 self.positive("metrics.log-interval-s", m.log_interval_s)?,
-            ),
+                1e9,
+            )?,
             prometheus,
         })
     }

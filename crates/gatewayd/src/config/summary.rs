@@ -143,10 +143,12 @@ fn write_direction(out: &mut String, d: &DirectionConfig) -> fmt::Result {
     let safety = &p.safety;
     writeln!(
         out,
-        "  safety     hold after {} substitutes in a row, a variance above {} or a failed prediction; held force reaches 0 after {}",
+        "  safety     hold after {} substitutes in a row (budget restored by {} real samples in a row), a variance above {} or a failed or non-finite prediction; held force reaches 0 after {}, release ramps back over {}",
         safety.max_predictions,
+        safety.recover_samples,
         safety.variance_limit,
-        ms(safety.force_ramp_ns)
+        ms(safety.force_ramp_ns),
+        ms(safety.release_ramp_ns)
     )?;
     let pairs = |values: &[f64]| -> String {
         p.schema
@@ -157,11 +159,15 @@ fn write_direction(out: &mut String, d: &DirectionConfig) -> fmt::Result {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    writeln!(
-        out,
-        "  limits     |output| <= {}",
-        pairs(&safety.output_limit)
-    )?;
+    let envelope = p
+        .schema
+        .channels
+        .iter()
+        .zip(&safety.envelope)
+        .map(|(c, e)| format!("{} [{}, {}] step {}", c.name, e.min, e.max, e.max_step))
+        .collect::<Vec<_>>()
+        .join(", ");
+    writeln!(out, "  envelope   {envelope}")?;
     writeln!(out, "  acc_range  scale {}", pairs(&p.accuracy_range))
 }
 

@@ -23,18 +23,32 @@ members = [{ kind = "onnx", bundle = "no/such/bundle", optional = true }, { kind
 
 [operator.safety]
 max-predictions = 50
+recover-samples = 20
 variance-limit = 10.0
 force-ramp-ms = 200
+release-ramp-ms = 20
+position-limit = 3.0
+velocity-limit = 20.0
 force-limit = 20.0
+position-step = 0.05
+velocity-step = 2.5
+force-step = 4.0
 
 [robot.predictor]
 kind = "zoh"
 
 [robot.safety]
 max-predictions = 50
+recover-samples = 20
 variance-limit = 10.0
 force-ramp-ms = 200
+release-ramp-ms = 20
+position-limit = 3.0
+velocity-limit = 20.0
 force-limit = 20.0
+position-step = 0.05
+velocity-step = 2.5
+force-step = 4.0
 "#;
 
 fn parse(text: &str) -> Result<Config, ConfigError> {
@@ -114,6 +128,13 @@ fn every_key_without_a_default_is_named_when_missing() {
         "operator.safety.variance-limit",
         "operator.safety.force-ramp-ms",
         "operator.safety.force-limit",
+        "operator.safety.recover-samples",
+        "operator.safety.release-ramp-ms",
+        "operator.safety.position-limit",
+        "operator.safety.velocity-limit",
+        "operator.safety.position-step",
+        "operator.safety.velocity-step",
+        "operator.safety.force-step",
     ] {
         let name = key.rsplit('.').next().expect("key");
         let text: String = MINIMAL
@@ -182,6 +203,12 @@ fn service_rules_name_their_key() {
         field_of(&adding("services", "subscriber-buffer = 4")),
         "services.subscriber-buffer"
     );
+    for bad in ["0", "9"] {
+        assert_eq!(
+            field_of(&adding("services", &format!("input-publishers = {bad}"))),
+            "services.input-publishers"
+        );
+    }
 }
 
 #[test]
@@ -216,15 +243,141 @@ fn direction_rules_name_their_key() {
 }
 
 #[test]
-fn the_force_limit_caps_the_schema_limit_of_force_channels_only() {
+fn the_envelope_takes_each_kind_s_limit_and_step_and_per_channel_overrides() {
+    let text = adding(
+        "operator.safety.envelope.p_z",
+        "min = -0.5\nmax = 2.5\nmax-step = 0.01",
+    );
     let c = parse(&with("force-limit", "0.5")).expect("valid");
+    let c2 = parse(&text).expect("valid");
     let p = &c.operator.params;
-    for (channel, limit) in p.schema.channels.iter().zip(&p.safety.output_limit) {
-        if channel.kind == tactile_signal::ChannelKind::Force {
-            assert_eq!(*limit, channel.limit.min(0.5));
-        } else {
-            assert_eq!(*limit, channel.limit);
-        }
+    for (channel, e) in p.schema.channels.iter().zip(&p.safety.envelope) {
+        let (limit, step) = match channel.kind {
+            tactile_signal::ChannelKind::Position => (3.0, 0.05),
+            tactile_signal::ChannelKind::Velocity => (20.0, 2.5),
+            tactile_signal::ChannelKind::Force => (0.5, 4.0),
+        };
+        assert_eq!((e.min, e.max, e.max_step), (-limit, limit, step));
+    }
+    let z = c2.operator.params.schema.index_of("p_z").expect("p_z");
+    let e = c2.operator.params.safety.envelope[z];
+    assert_eq!((e.min, e.max, e.max_step), (-0.5, 2.5, 0.01));
+    assert_eq!(c2.robot.params.safety.envelope[z].max, 3.0);
+}
+
+#[test]
+fn envelope_and_budget_rules_name_their_key() {
+    let cases = [
+        (
+            with("recover-samples", "0"),
+            "operator.safety.recover-samples",
+        ),
+        (
+            with("max-predictions", "4294967295"),
+            "operator.safety.max-predictions",
+        ),
+        (
+            with("release-ramp-ms", "0"),
+            "operator.safety.release-ramp-ms",
+        ),
+        (with("position-step", "-1"), "operator.safety.position-step"),
+        (
+            with("velocity-limit", "inf"),
+            "operator.safety.velocity-limit",
+        ),
+        (
+            adding("operator.safety.envelope.q_x", "min = 0.0"),
+            "operator.safety.envelope.q_x",
+        ),
+        (
+            adding("operator.safety.envelope.p_x", "min = 1.0\nmax = 0.5"),
+            "operator.safety.envelope.p_x.max",
+        ),
+        (
+            adding("operator.safety.envelope.p_x", "max = 11.0"),
+            "operator.safety.envelope.p_x.max",
+        ),
+        (
+            adding("operator.safety.envelope.f_x", "max-step = nan"),
+            "operator.safety.envelope.f_x.max-step",
+        ),
+    ];
+    for (text, field) in cases {
+        assert_eq!(field_of(&text), field);
+    }
+}
+
+#[test]
+fn timings_under_which_the_stream_is_lost_before_the_safe_state_are_refused() {
+    // slack 1.5 ms + 51 periods + a 200 ms ramp = 252.5 ms.
+    let refused = adding("gateway", "stream-timeout-ms = 250");
+    assert_eq!(field_of(&refused), "operator.safety.max-predictions");
+    assert!(parse(&adding("gateway", "stream-timeout-ms = 253")).is_ok());
+    // A force step too small to follow the ramp lengthens the way down:
+    // 20 N at 0.02 N per period is 1 s.
+    let slow = with("force-step", "0.02");
+    assert_eq!(field_of(&slow), "operator.safety.max-predictions");
+}
+
+#[test]
+fn numeric_fields_that_round_to_nothing_or_overflow_are_refused() {
+    let cases = [
+        (
+            with("sample-period-us", "0.0001"),
+            "gateway.sample-period-us",
+        ),
+        (
+            with("sample-period-us", "1e300"),
+            "gateway.sample-period-us",
+        ),
+        (
+            with("deadline-slack-us", "1e300"),
+            "gateway.deadline-slack-us",
+        ),
+        (
+            adding("gateway", "stream-timeout-ms = 1e300"),
+            "gateway.stream-timeout-ms",
+        ),
+        (
+            adding("gateway", "resync-gap = 18446744073709551615"),
+            "gateway.resync-gap",
+        ),
+        (
+            adding("gateway", "anchor-window = 18446744073709551615"),
+            "gateway.anchor-window",
+        ),
+        (
+            with("force-ramp-ms", "1e300"),
+            "operator.safety.force-ramp-ms",
+        ),
+        (
+            with("force-ramp-ms", "1e-9"),
+            "operator.safety.force-ramp-ms",
+        ),
+        (
+            adding("metrics", "stats-interval-ms = 1e300"),
+            "metrics.stats-interval-ms",
+        ),
+        (
+            adding("metrics", "log-interval-s = 1e-12"),
+            "metrics.log-interval-s",
+        ),
+        (adding("demo", "duration-s = 1e300"), "demo.duration-s"),
+        (
+            adding("recording", "enabled = true\nrotate-interval-s = 1e300"),
+            "recording.rotate-interval-s",
+        ),
+        (
+            adding("recording", "enabled = true\nrotate-size-mb = 1e300"),
+            "recording.rotate-size-mb",
+        ),
+        (
+            adding("recording", "enabled = true\nflush-interval-ms = 1e-9"),
+            "recording.flush-interval-ms",
+        ),
+    ];
+    for (text, field) in cases {
+        assert_eq!(field_of(&text), field, "{text}");
     }
 }
 
@@ -308,6 +461,21 @@ fn recording_and_metrics_rules_name_their_key() {
             "metrics.stats-interval-ms",
         ),
         ("metrics", "log-interval-s = inf", "metrics.log-interval-s"),
+        (
+            "recording",
+            "enabled = true\nmode = \"666\"",
+            "recording.mode",
+        ),
+        (
+            "recording",
+            "enabled = true\nmode = \"400\"",
+            "recording.mode",
+        ),
+        (
+            "recording",
+            "enabled = true\nmode = \"9\"",
+            "recording.mode",
+        ),
     ];
     for (section, line, field) in cases {
         assert_eq!(field_of(&adding(section, line)), field);
@@ -316,6 +484,8 @@ fn recording_and_metrics_rules_name_their_key() {
     let r = c.recording.expect("enabled");
     assert_eq!(r.directory, Path::new("/etc/tactile/recordings"));
     assert_eq!(r.rotate_size_bytes, 256_000_000);
+    assert_eq!(r.mode, 0o600);
+    assert_eq!(r.on_failure, RecorderPolicy::KeepForwarding);
 }
 
 #[test]

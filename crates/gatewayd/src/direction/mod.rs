@@ -1,22 +1,27 @@
 //! One direction of the gateway: sequence tracking, deadlines, substitution,
 //! late-sample scoring, duplicate and reorder handling, and the safety hold.
 
+mod gate;
 mod reorder;
 mod safety;
 mod schedule;
 mod score_window;
+mod substitute;
 #[cfg(test)]
 mod tests;
 
 use hdrhistogram::Histogram;
 
 use tactile_predictor::{PredictError, Predictor};
-use tactile_signal::{ChannelKind, MAX_CHANNELS, PredictorId, Sample, SampleFlags, Schema, Side};
+use tactile_signal::{
+    ChannelKind, MAX_CHANNELS, PredictorId, RejectReason, Sample, SampleFlags, Schema, Side,
+};
 
 use crate::counters::DirectionCounters;
 use crate::score::OnlineScore;
+pub use gate::Envelope;
 use reorder::{Pending, ReorderBuffer};
-use safety::Hold;
+use safety::{Budget, Hold, Release};
 pub use safety::{SafetyParams, SafetyReason};
 use schedule::ArrivalSchedule;
 use score_window::{OutStatus, ScoreWindow};
@@ -69,9 +74,11 @@ pub enum DirectionEvent {
         /// Whether a running session was replaced.
         resync: bool,
     },
-    /// No sample for the stream timeout: substitution stopped.
+    /// No sample for the stream timeout: a final sample in the safe state
+    /// (position held, velocity and force zero, `HELD | DECAYED`) was
+    /// published and substitution stopped.
     StreamLost {
-        /// Last sequence published.
+        /// Sequence of the final safe sample.
         last_sequence: u64,
     },
     /// The safety hold engaged.
@@ -81,7 +88,7 @@ pub enum DirectionEvent {
         /// Why.
         reason: SafetyReason,
     },
-    /// A real sample ended the safety hold.
+    /// A real sample ended the safety hold; the output ramps back to the stream.
     SafetyReleased {
         /// The real sample's sequence.
         sequence: u64,
@@ -145,9 +152,12 @@ struct Session {
     last_arrival_ns: u64,
     last_source_ns: u64,
     last_source_sequence: u64,
-    consecutive_substitutions: u32,
+    budget: Budget,
     hold: Option<Hold>,
-    last_output: [f64; MAX_CHANNELS],
+    release: Option<Release>,
+    /// The real sample published as `next_out − 1`, if that one was real:
+    /// the reference of the next real sample's step check.
+    last_real: Option<(u64, [f64; MAX_CHANNELS])>,
 }
 
 /// One direction of the gateway: sequence tracking, deadlines, substitution,
@@ -159,6 +169,12 @@ struct Session {
 /// of sequence `s` is `anchor + (s − s₀)·period + slack`, where the anchor is
 /// the earliest arrival offset seen over a window of `anchor_window` arrivals,
 /// so jitter only ever adds delay relative to the anchor.
+///
+/// Every output, real, predicted, held or late, leaves through one gate
+/// (the envelope of [`SafetyParams::envelope`]): no value published is
+/// non-finite, outside its bounds or further than one step from the
+/// previous output. A stream that stays silent for the stream timeout ends
+/// with one sample in the safe state.
 ///
 /// The direction never reads a clock; every call passes `now_ns`, which makes
 /// it deterministic under test.
@@ -176,6 +192,11 @@ pub struct Direction {
     score: OnlineScore,
     mean: [f64; MAX_CHANNELS],
     variance: [f64; MAX_CHANNELS],
+    /// The last output published, in any session: the gate's reference.
+    last_output: Option<[f64; MAX_CHANNELS]>,
+    /// The final sequence of the last lost session: a straggler of that
+    /// stream must not start a session that publishes it again.
+    lost_at: Option<u64>,
 }
 
 impl std::fmt::Debug for Direction {
@@ -215,6 +236,8 @@ impl Direction {
             score: OnlineScore::new(&params.accuracy_range),
             mean: [0.0; MAX_CHANNELS],
             variance: [0.0; MAX_CHANNELS],
+            last_output: None,
+            lost_at: None,
             params,
         }
     }
@@ -260,16 +283,19 @@ impl Direction {
     pub fn next_wakeup_ns(&self) -> Option<u64> {
         let s = self.session.as_ref()?;
         let deadline = self.deadline_ns(s, s.next_out);
-        let timeout = s
-            .last_arrival_ns
-            .saturating_add(self.params.stream.stream_timeout_ns);
-        Some(deadline.min(timeout))
+        Some(deadline.min(self.lost_ns(s)))
     }
 
     fn deadline_ns(&self, s: &Session, sequence: u64) -> u64 {
         let stream = &self.params.stream;
         s.schedule
             .deadline_ns(sequence, stream.period_ns, stream.slack_ns)
+    }
+
+    /// When the session's stream counts as lost without a further arrival.
+    fn lost_ns(&self, s: &Session) -> u64 {
+        s.last_arrival_ns
+            .saturating_add(self.params.stream.stream_timeout_ns)
     }
 
     /// Swaps in a new predictor, replaying the recent outputs as its history
@@ -305,11 +331,25 @@ impl Direction {
             self.metrics.counters.count_malformed(reject.reason);
             return;
         }
+        let envelope = &self.params.safety.envelope;
+        if let Some(channel) = gate::outside(envelope, sample.values(), None) {
+            self.metrics
+                .counters
+                .count_malformed(RejectReason::OutsideEnvelope {
+                    channel: channel as u8,
+                });
+            return;
+        }
         let seq = sample.sequence;
         let stream = &self.params.stream;
-        let restart = match &self.session {
-            None => Some(false),
-            Some(s) => schedule::is_resync(s.next_out, seq, stream.resync_gap).then_some(true),
+        let restart = match (&self.session, self.lost_at) {
+            (None, Some(last)) if seq <= last && last - seq <= stream.resync_gap => {
+                // Already published (or passed) by the lost session.
+                self.metrics.counters.late += 1;
+                return;
+            }
+            (None, _) => Some(false),
+            (Some(s), _) => schedule::is_resync(s.next_out, seq, stream.resync_gap).then_some(true),
         };
         if let Some(resync) = restart {
             self.start_session(now_ns, seq, resync, sink);
@@ -332,13 +372,18 @@ impl Direction {
         }
         self.metrics.counters.on_time += 1;
         // A sample too far ahead for the reorder buffer forces the earlier
-        // gaps to be substituted now rather than overwrite held samples.
+        // sequence numbers out now (waiting real samples forwarded, gaps
+        // substituted) rather than overwrite held samples. `seq ≥ next_out`
+        // here and stays so: the difference cannot wrap.
         let cap = self.pending.capacity();
         while let Some(s) = &self.session
-            && seq >= s.next_out + cap
+            && seq - s.next_out >= cap
         {
             let next = s.next_out;
-            self.substitute(now_ns, next, sink);
+            match self.pending.take(next) {
+                Some(p) => self.forward(now_ns, &p, sink),
+                None => self.substitute(now_ns, next, sink),
+            }
         }
         self.pending.insert(Pending {
             sample: *sample,
@@ -348,28 +393,27 @@ impl Direction {
     }
 
     /// Resolves every deadline that has passed by `now_ns` and detects a lost
-    /// stream.
+    /// stream. Deadlines due before the stream counts as lost are resolved
+    /// first, so a sample waiting in the reorder buffer is still forwarded.
     pub fn poll(&mut self, now_ns: u64, sink: &mut impl DirectionSink) {
         loop {
             let Some(s) = &self.session else { return };
-            if now_ns.saturating_sub(s.last_arrival_ns) > self.params.stream.stream_timeout_ns {
-                let last_sequence = s.next_out.saturating_sub(1);
-                self.session = None;
-                self.pending.clear();
-                sink.event(now_ns, DirectionEvent::StreamLost { last_sequence });
-                return;
-            }
             let next = s.next_out;
             let deadline = self.deadline_ns(s, next);
-            if now_ns < deadline {
+            let lost_ns = self.lost_ns(s);
+            if deadline <= now_ns && deadline <= lost_ns {
+                self.substitute(now_ns, next, sink);
+                let published_ns = sink.clock_ns().unwrap_or(now_ns);
+                self.metrics
+                    .substitution_delay_ns
+                    .saturating_record(published_ns.saturating_sub(deadline).max(1));
+                self.release(now_ns, sink);
+            } else if now_ns > lost_ns {
+                self.end_stream(now_ns, sink);
+                return;
+            } else {
                 return;
             }
-            self.substitute(now_ns, next, sink);
-            let published_ns = sink.clock_ns().unwrap_or(now_ns);
-            self.metrics
-                .substitution_delay_ns
-                .saturating_record(published_ns.saturating_sub(deadline).max(1));
-            self.release(now_ns, sink);
         }
     }
 
@@ -383,15 +427,17 @@ impl Direction {
         self.predictor.reset();
         self.pending.clear();
         self.outputs.clear();
+        self.lost_at = None;
         self.session = Some(Session {
             schedule: ArrivalSchedule::start(seq, now_ns),
             next_out: seq,
             last_arrival_ns: now_ns,
             last_source_ns: 0,
             last_source_sequence: seq,
-            consecutive_substitutions: 0,
+            budget: Budget::default(),
             hold: None,
-            last_output: [0.0; MAX_CHANNELS],
+            release: None,
+            last_real: None,
         });
         self.metrics.counters.sessions += 1;
         sink.event(
@@ -436,9 +482,7 @@ impl Direction {
                     out.flags = SampleFlags::REAL.bits() | SampleFlags::LATE.bits();
                     out.predictor = PredictorId::None as u8;
                     out.variance = [0.0; MAX_CHANNELS];
-                    counters.clamped += self.params.safety.clamp(&mut out.values);
-                    sink.publish(&out);
-                    sink.record_output(now_ns, &out);
+                    self.emit(now_ns, &mut out, sink);
                 }
             }
         }
@@ -460,35 +504,88 @@ impl Direction {
         }
     }
 
+    /// Publishes real sample `p` (its turn has come), or, when it steps
+    /// outside the envelope, counts it malformed and substitutes it.
     fn forward(&mut self, now_ns: u64, p: &Pending, sink: &mut impl DirectionSink) {
         let seq = p.sample.sequence;
+        let Some(s) = self.session.as_mut() else {
+            return;
+        };
+        let previous_real = s
+            .last_real
+            .filter(|(q, _)| q.checked_add(1) == Some(seq))
+            .map(|(_, v)| v);
+        let envelope = &self.params.safety.envelope;
+        if let Some(channel) = gate::outside(envelope, p.sample.values(), previous_real.as_ref()) {
+            self.metrics
+                .counters
+                .count_malformed(RejectReason::OutsideEnvelope {
+                    channel: channel as u8,
+                });
+            self.substitute(now_ns, seq, sink);
+            return;
+        }
         let mut out = p.sample;
         out.flags = SampleFlags::REAL.bits();
         out.predictor = PredictorId::None as u8;
         out.variance = [0.0; MAX_CHANNELS];
         out.values[self.channels..].fill(0.0);
-        self.metrics.counters.clamped += self.params.safety.clamp(&mut out.values);
-        let s = self
-            .session
-            .as_mut()
-            .expect("forward runs inside a session");
+        let (stream, safety) = (&self.params.stream, &self.params.safety);
         if s.hold.take().is_some() {
+            s.release = Some(Release {
+                start_sequence: seq,
+                from: self.last_output.unwrap_or(out.values),
+            });
             sink.event(now_ns, DirectionEvent::SafetyReleased { sequence: seq });
         }
-        s.consecutive_substitutions = 0;
+        if let Some(r) = s.release {
+            if r.blend(
+                seq,
+                stream.period_ns,
+                safety.release_ramp_ns,
+                &mut out.values,
+            ) {
+                s.release = None;
+            } else {
+                out.flags |= SampleFlags::DECAYED.bits();
+            }
+        }
+        s.budget.real(safety.recover_samples);
         s.last_source_ns = out.source_time_ns;
         s.last_source_sequence = seq;
-        s.last_output = out.values;
+        s.last_real = Some((seq, p.sample.values));
         s.next_out = seq + 1;
-        sink.publish(&out);
+        self.emit(now_ns, &mut out, sink);
         // After publishing: the predictor's update is off the forwarding path.
         self.observe_real(seq, p.sample.values());
-        sink.record_output(now_ns, &out);
         self.metrics.counters.forwarded += 1;
         self.metrics
             .residence_ns
             .saturating_record(now_ns.saturating_sub(p.arrived_ns).max(1));
         self.outputs.store(seq, OutStatus::Real, &out);
+    }
+
+    /// The one way out: the envelope gate, then the wire and the recording.
+    /// A real sample the gate had to change is flagged `DECAYED`: what the
+    /// receiver gets is no longer the measured value.
+    fn emit(&mut self, now_ns: u64, out: &mut Sample, sink: &mut impl DirectionSink) {
+        let envelope = &self.params.safety.envelope;
+        let gated = gate::gate(
+            envelope,
+            self.last_output.as_ref(),
+            &mut out.values,
+            &mut out.variance,
+        );
+        let counters = &mut self.metrics.counters;
+        counters.clamped += gated.clamped;
+        counters.gated_non_finite += gated.non_finite;
+        if gated.clamped > 0 && out.sample_flags().contains(SampleFlags::REAL) {
+            out.flags |= SampleFlags::DECAYED.bits();
+        }
+        out.clear_reserved();
+        self.last_output = Some(out.values);
+        sink.publish(out);
+        sink.record_output(now_ns, out);
     }
 
     /// Feeds a forwarded real sample to the predictor. A predictor whose
@@ -508,86 +605,5 @@ impl Direction {
             }
             Err(_) => counters.predictor_errors += 1,
         }
-    }
-
-    fn substitute(&mut self, now_ns: u64, seq: u64, sink: &mut impl DirectionSink) {
-        let n = self.channels;
-        let predicted = self
-            .predictor
-            .predict_next(seq, &mut self.mean[..n], &mut self.variance[..n])
-            .is_ok();
-        let source = self.predictor.id();
-        let counters = &mut self.metrics.counters;
-        let (stream, safety) = (&self.params.stream, &self.params.safety);
-        let s = self
-            .session
-            .as_mut()
-            .expect("substitute runs inside a session");
-        s.consecutive_substitutions = s.consecutive_substitutions.saturating_add(1);
-        if !predicted {
-            counters.predictor_errors += 1;
-        }
-        let trip = safety.trip(predicted, s.consecutive_substitutions, &self.variance[..n]);
-        if let (Some(reason), None) = (trip, &s.hold) {
-            s.hold = Some(Hold {
-                start_sequence: seq,
-                values: s.last_output,
-            });
-            sink.event(
-                now_ns,
-                DirectionEvent::SafetyEngaged {
-                    sequence: seq,
-                    reason,
-                },
-            );
-        }
-
-        let source_ns = schedule::substitute_source_ns(
-            s.last_source_ns,
-            s.last_source_sequence,
-            seq,
-            stream.period_ns,
-        );
-        let mut out = if let Some(hold) = &s.hold {
-            let (values, decayed) = hold.output(
-                seq,
-                stream.period_ns,
-                safety.force_ramp_ns,
-                &self.velocity_channels,
-                &self.force_channels,
-            );
-            let mut out = Sample::predicted(
-                self.side,
-                seq,
-                source_ns,
-                PredictorId::Hold,
-                &values[..n],
-                &[0.0; MAX_CHANNELS][..n],
-            )
-            .expect("a direction's channels fit the wire (checked by the config)");
-            out.flags |= SampleFlags::HELD.bits();
-            if decayed {
-                out.flags |= SampleFlags::DECAYED.bits();
-            }
-            counters.held += 1;
-            out
-        } else {
-            Sample::predicted(
-                self.side,
-                seq,
-                source_ns,
-                source,
-                &self.mean[..n],
-                &self.variance[..n],
-            )
-            .expect("a direction's channels fit the wire (checked by the config)")
-        };
-        counters.clamped += safety.clamp(&mut out.values);
-        s.last_output = out.values;
-        s.next_out = seq + 1;
-        sink.publish(&out);
-        sink.record_output(now_ns, &out);
-        counters.substituted += 1;
-        self.outputs.store(seq, OutStatus::Substituted, &out);
     }
 }

@@ -61,20 +61,34 @@ stats = "{n}/stats"
 kind = "chain"
 members = [{{ kind = "linear" }}, {{ kind = "zoh" }}]
 [operator.safety]
-max-predictions = 200
+max-predictions = 50
+recover-samples = 1
 variance-limit = 1000.0
 force-ramp-ms = 100
+release-ramp-ms = 1
+position-limit = 10.0
+velocity-limit = 100.0
 force-limit = 20.0
+position-step = 20.0
+velocity-step = 200.0
+force-step = 40.0
 
 [robot]
 [robot.predictor]
 kind = "chain"
 members = [{{ kind = "linear" }}, {{ kind = "zoh" }}]
 [robot.safety]
-max-predictions = 200
+max-predictions = 50
+recover-samples = 1
 variance-limit = 1000.0
 force-ramp-ms = 100
+release-ramp-ms = 1
+position-limit = 10.0
+velocity-limit = 100.0
 force-limit = 20.0
+position-step = 20.0
+velocity-step = 200.0
+force-step = 40.0
 
 [recording]
 enabled = true
@@ -168,13 +182,19 @@ impl Proc {
         }
     }
 
-    pub fn pid(&self) -> i32 {
-        self.child.as_ref().map_or(0, |c| c.id() as i32)
+    /// The child's pid; `None` once it has been waited for (its pid may
+    /// then belong to another process, and 0 would name our own group).
+    pub fn pid(&self) -> Option<i32> {
+        self.child.as_ref().map(|c| c.id() as i32)
     }
 
     pub fn signal(&self, signal: i32) {
-        // SAFETY: plain kill(2) on our own child's pid.
-        unsafe { libc::kill(self.pid(), signal) };
+        let pid = self
+            .pid()
+            .unwrap_or_else(|| panic!("{} was already waited for: not signalling", self.what));
+        assert!(pid > 0, "{}: pid {pid} would signal a group", self.what);
+        // SAFETY: plain kill(2) on our own, not yet reaped, child's pid.
+        unsafe { libc::kill(pid, signal) };
     }
 
     /// Waits for exit; a process still running when the watchdog expires is

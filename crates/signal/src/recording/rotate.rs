@@ -16,7 +16,9 @@ pub struct RotationPolicy {
 
 /// A [`Recorder`] that writes `<dir>/<prefix>-<NNNNNN>.mcap`, starting a new
 /// file whenever the [`RotationPolicy`] says so. Each file is a complete
-/// recording with its own schema and channels.
+/// recording with its own schema and channels, created exclusively (a
+/// name that exists is an error, never an overwrite) and synced to disk
+/// when it is closed.
 #[derive(Debug)]
 pub struct RotatingRecorder {
     dir: PathBuf,
@@ -85,7 +87,7 @@ impl RotatingRecorder {
     fn close_current(&mut self) -> Result<(), RecordingError> {
         if let Some(recorder) = self.current.take() {
             let path = recorder.path.clone().unwrap_or_default();
-            recorder.finish()?;
+            recorder.finish_synced()?;
             self.finished.push(path);
         }
         Ok(())

@@ -35,6 +35,9 @@ pub struct RecorderOptions {
     /// message's log time is this far past the previous flush, so a crash
     /// loses at most this much (default 1 s).
     pub flush_interval_ns: u64,
+    /// Unix permission bits of a file [`Recorder::create`] makes (default
+    /// `0o600`: a recording of a person's motion is theirs alone).
+    pub mode: u32,
 }
 
 impl Default for RecorderOptions {
@@ -43,6 +46,7 @@ impl Default for RecorderOptions {
             compression: RecordingCompression::Zstd,
             chunk_size: 1 << 20,
             flush_interval_ns: 1_000_000_000,
+            mode: 0o600,
         }
     }
 }
@@ -79,19 +83,43 @@ impl<W: Write + Seek> std::fmt::Debug for Recorder<W> {
 }
 
 impl Recorder<BufWriter<File>> {
-    /// Creates (truncates) `path` and writes the header, schema and channels.
+    /// Creates `path`, which must not exist (an existing recording is never
+    /// overwritten), with permissions `options.mode`, and writes the header,
+    /// schema and channels.
     pub fn create(
         path: impl AsRef<Path>,
         options: &RecorderOptions,
     ) -> Result<Self, RecordingError> {
+        use std::os::unix::fs::OpenOptionsExt;
         let path = path.as_ref();
-        let file = File::create(path).map_err(|source| RecordingError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(options.mode)
+            .open(path)
+            .map_err(|source| RecordingError::Io {
+                path: path.to_owned(),
+                source,
+            })?;
         let mut recorder = Recorder::new(BufWriter::new(file), options)?;
         recorder.path = Some(path.to_owned());
         Ok(recorder)
+    }
+}
+
+impl Recorder<BufWriter<File>> {
+    /// Finishes the recording and waits until the file is on disk (fsync),
+    /// so a rotation or a shutdown never leaves a closed file in the page
+    /// cache only.
+    pub fn finish_synced(self) -> Result<(), RecordingError> {
+        let path = self.path.clone().unwrap_or_default();
+        let writer = self.finish()?;
+        let file = writer.into_inner().map_err(|e| RecordingError::Io {
+            path: path.clone(),
+            source: e.into_error(),
+        })?;
+        file.sync_all()
+            .map_err(|source| RecordingError::Io { path, source })
     }
 }
 
