@@ -12,7 +12,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
-use crate::direction::Direction;
+use crate::direction::{Direction, Replay};
 use crate::sink::Sink;
 use tactile_signal::Side;
 
@@ -290,8 +290,16 @@ impl Gateway {
         let stats = state.publish_stats(now)?;
         drop(ports);
         let records_dropped = state.recording.as_ref().map_or(0, SessionRecorder::dropped);
-        let recordings = match state.recording.take() {
-            Some(r) => r.finish()?,
+        let keep_forwarding = state.config.recording.as_ref().map(|r| r.on_failure)
+            == Some(RecorderPolicy::KeepForwarding);
+        let recordings = match state.recording.take().map(SessionRecorder::finish) {
+            Some(Ok(files)) => files,
+            // Reported when it happened; the policy says the gateway runs on.
+            Some(Err(e)) if keep_forwarding => {
+                tracing::error!("the recording is incomplete: {e}");
+                Vec::new()
+            }
+            Some(Err(e)) => return Err(e.into()),
             None => Vec::new(),
         };
         Ok(Summary {
@@ -329,10 +337,12 @@ impl State {
         )
     }
 
-    fn drain(&mut self, ports: &[Port; 2], index: usize) -> Result<(), GatewayError> {
-        loop {
+    /// Takes at most [`DRAIN_BUDGET`] samples from input `index`; returns
+    /// whether the budget ran out (more may be queued).
+    fn drain(&mut self, ports: &[Port; 2], index: usize) -> Result<bool, GatewayError> {
+        for _ in 0..DRAIN_BUDGET {
             let Some((sample, publisher)) = ports[index].rx.receive_from()? else {
-                return Ok(());
+                return Ok(false);
             };
             let now = monotonic_ns();
             let known = &mut self.publishers[index];
@@ -354,6 +364,14 @@ impl State {
                 dir.record_forward_ns(monotonic_ns().saturating_sub(now));
             }
         }
+        Ok(true)
+    }
+
+    /// Both inputs, each within its budget; whether either has more queued.
+    fn drain_both(&mut self, ports: &[Port; 2]) -> Result<bool, GatewayError> {
+        let operator = self.drain(ports, 0)?;
+        let robot = self.drain(ports, 1)?;
+        Ok(operator || robot)
     }
 
     fn poll(&mut self, ports: &[Port; 2], now: u64) {
@@ -371,8 +389,7 @@ impl State {
         on_stats: &mut dyn FnMut(&StatsSnapshot),
     ) -> Result<ExitReason, GatewayError> {
         loop {
-            self.drain(ports, 0)?;
-            self.drain(ports, 1)?;
+            self.drain_both(ports)?;
             let now = monotonic_ns();
             self.poll(ports, now);
             if now >= house.next_check_ns {
@@ -414,8 +431,7 @@ impl State {
                 _ => return Ok(()),
             }
             std::hint::spin_loop();
-            self.drain(ports, 0)?;
-            self.drain(ports, 1)?;
+            self.drain_both(ports)?;
         }
     }
 
@@ -442,11 +458,14 @@ impl State {
             .attach_notification(&timer)
             .map_err(|e| loop_error("attach", &e))?;
         let lead = self.config.deadline_lead_ns;
+        let mut backlog = false;
         loop {
             let now = monotonic_ns();
             let wake = self.next_deadline_ns().map_or(house.next_check_ns, |d| {
                 d.saturating_sub(lead).min(house.next_check_ns)
             });
+            // Samples left queued by the budget: no sleep, straight back to them.
+            let wake = if backlog { now } else { wake };
             timer
                 .arm(wake.max(now + 1))
                 .map_err(|e| loop_error("timerfd_settime", &e))?;
@@ -474,8 +493,7 @@ impl State {
             }
             ports[0].rx.drain_events();
             ports[1].rx.drain_events();
-            self.drain(ports, 0)?;
-            self.drain(ports, 1)?;
+            backlog = self.drain_both(ports)?;
             self.spin_to_deadline(ports, lead)?;
             let now = monotonic_ns();
             self.poll(ports, now);
@@ -516,15 +534,19 @@ impl State {
         }
         if control.reload.swap(false, Ordering::Relaxed) {
             tracing::info!("SIGHUP: rebuilding predictors");
-            house.reload = Some(spawn_reload(&self.config));
+            let replays = [self.directions[0].replay(), self.directions[1].replay()];
+            house.reload = Some(spawn_reload(&self.config, replays));
         }
         if let Some(Reload { rx, .. }) = &house.reload {
             match rx.try_recv() {
-                Ok(Ok([op, rb])) => {
+                Ok(Ok(([op, rb], replays))) => {
+                    let mut old = Vec::with_capacity(2);
                     for (i, p) in [op, rb].into_iter().enumerate() {
                         let (dir, mut sink) = self.sink(ports, i);
-                        dir.replace_predictor(p, now, &mut sink);
+                        old.push(dir.swap_predictor(p, &replays[i], now, &mut sink));
                     }
+                    // Dropping a GP waits for its refit thread: not here.
+                    std::thread::spawn(move || drop(old));
                     house.reload = None;
                 }
                 Ok(Err(e)) => {
@@ -589,8 +611,16 @@ impl State {
     }
 }
 
-/// Predictors rebuilt off the forwarding thread on SIGHUP.
-type Rebuilt = Result<[Box<dyn Predictor>; 2], ChainError>;
+/// Samples taken from one input per loop iteration at most: a flooding
+/// publisher on one side cannot hold the loop away from the other side's
+/// deadlines, the stream timeouts or the signal checks. A real stream
+/// delivers one sample per period, so the budget only binds a flood (or a
+/// backlog after a stall, which then drains over a few iterations).
+const DRAIN_BUDGET: usize = 64;
+
+/// Predictors rebuilt and fed the recent outputs off the forwarding thread
+/// on SIGHUP, with the outputs they were fed.
+type Rebuilt = Result<([Box<dyn Predictor>; 2], [Replay; 2]), ChainError>;
 
 /// A reload in progress: its answer, and its thread (joined for the panic
 /// message when it ends without one).
@@ -599,11 +629,17 @@ struct Reload {
     thread: std::thread::JoinHandle<()>,
 }
 
-fn spawn_reload(config: &Config) -> Reload {
+fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
     let (tx, rx) = std::sync::mpsc::channel();
     let config = config.clone();
     let thread = std::thread::spawn(move || {
-        let _ = tx.send(build_pair(&config));
+        let built = build_pair(&config).map(|mut pair| {
+            for (p, r) in pair.iter_mut().zip(&replays) {
+                r.feed(p.as_mut());
+            }
+            (pair, replays)
+        });
+        let _ = tx.send(built);
     });
     Reload { rx, thread }
 }

@@ -113,7 +113,7 @@ pub use config::{
 };
 pub use counters::{DirectionCounters, REJECT_REASONS};
 pub use direction::{
-    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope,
+    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope, Replay,
     SafetyParams, SafetyReason, StreamParams,
 };
 pub use gateway::{Control, ExitReason, Gateway, GatewayError, Summary};

@@ -130,7 +130,10 @@ fn online_accuracy_equals_an_offline_computation_over_the_recording() {
                 }
                 continue;
             }
-            if s.validate(&schema).is_err() {
+            // The gateway also refuses inputs outside the harness config's
+            // envelope (|force| above its force-limit of 20 N).
+            let outside = s.values[6..9].iter().any(|f| f.abs() > 20.0);
+            if s.validate(&schema).is_err() || outside {
                 continue;
             }
             if let Some(sub) = substitutes.get(&s.sequence)

@@ -100,6 +100,26 @@ pub enum DirectionEvent {
     },
 }
 
+/// A direction's recent outputs, copied for a predictor that is built and
+/// fed on another thread.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    session: u64,
+    next: u64,
+    channels: usize,
+    rows: Vec<(u64, [f64; MAX_CHANNELS])>,
+}
+
+impl Replay {
+    /// Resets `predictor` and feeds it the outputs, oldest first.
+    pub fn feed(&self, predictor: &mut dyn Predictor) {
+        predictor.reset();
+        for (seq, values) in &self.rows {
+            let _ = predictor.observe(*seq, &values[..self.channels]);
+        }
+    }
+}
+
 /// Where a direction's results go: the wire, the recording, the log.
 pub trait DirectionSink {
     /// Publish an output sample.
@@ -194,9 +214,6 @@ pub struct Direction {
     variance: [f64; MAX_CHANNELS],
     /// The last output published, in any session: the gate's reference.
     last_output: Option<[f64; MAX_CHANNELS]>,
-    /// The final sequence of the last lost session: a straggler of that
-    /// stream must not start a session that publishes it again.
-    lost_at: Option<u64>,
 }
 
 impl std::fmt::Debug for Direction {
@@ -237,7 +254,6 @@ impl Direction {
             mean: [0.0; MAX_CHANNELS],
             variance: [0.0; MAX_CHANNELS],
             last_output: None,
-            lost_at: None,
             params,
         }
     }
@@ -298,27 +314,59 @@ impl Direction {
             .saturating_add(self.params.stream.stream_timeout_ns)
     }
 
-    /// Swaps in a new predictor, replaying the recent outputs as its history
-    /// so the stream continues without a cold start.
-    pub fn replace_predictor(
+    /// The recent outputs of the running session, for a predictor being
+    /// built off the forwarding thread ([`Replay::feed`]).
+    pub fn replay(&self) -> Replay {
+        let rows = match &self.session {
+            Some(s) => self
+                .outputs
+                .recent(s.schedule.start_sequence(), s.next_out)
+                .map(|rec| (rec.sequence, rec.values))
+                .collect(),
+            None => Vec::new(),
+        };
+        Replay {
+            session: self.metrics.counters.sessions,
+            next: self.session.as_ref().map_or(0, |s| s.next_out),
+            channels: self.channels,
+            rows,
+        }
+    }
+
+    /// Swaps in `predictor`, already fed `replay` off the forwarding thread:
+    /// only the outputs published since the replay was taken are fed here
+    /// (all of the session's if a new session began meanwhile). Returns the
+    /// old predictor, for the caller to drop off the forwarding thread (a
+    /// GP joins its refit thread on drop).
+    pub fn swap_predictor(
         &mut self,
         mut predictor: Box<dyn Predictor>,
+        replay: &Replay,
         now_ns: u64,
         sink: &mut impl DirectionSink,
-    ) {
-        predictor.reset();
+    ) -> Box<dyn Predictor> {
         if let Some(s) = &self.session {
-            for rec in self.outputs.recent(s.schedule.start_sequence(), s.next_out) {
+            let from = if replay.session == self.metrics.counters.sessions {
+                replay.next
+            } else {
+                predictor.reset();
+                0
+            };
+            let first = s.schedule.start_sequence().max(from);
+            for rec in self.outputs.recent(first, s.next_out) {
                 let _ = predictor.observe(rec.sequence, &rec.values[..self.channels]);
             }
+        } else {
+            predictor.reset();
         }
-        self.predictor = predictor;
+        let old = std::mem::replace(&mut self.predictor, predictor);
         sink.event(
             now_ns,
             DirectionEvent::PredictorReloaded {
                 predictor: self.predictor.id(),
             },
         );
+        old
     }
 
     /// Handles one received sample. A sample still queued when its deadline
@@ -342,14 +390,9 @@ impl Direction {
         }
         let seq = sample.sequence;
         let stream = &self.params.stream;
-        let restart = match (&self.session, self.lost_at) {
-            (None, Some(last)) if seq <= last && last - seq <= stream.resync_gap => {
-                // Already published (or passed) by the lost session.
-                self.metrics.counters.late += 1;
-                return;
-            }
-            (None, _) => Some(false),
-            (Some(s), _) => schedule::is_resync(s.next_out, seq, stream.resync_gap).then_some(true),
+        let restart = match &self.session {
+            None => Some(false),
+            Some(s) => schedule::is_resync(s.next_out, seq, stream.resync_gap).then_some(true),
         };
         if let Some(resync) = restart {
             self.start_session(now_ns, seq, resync, sink);
@@ -427,7 +470,6 @@ impl Direction {
         self.predictor.reset();
         self.pending.clear();
         self.outputs.clear();
-        self.lost_at = None;
         self.session = Some(Session {
             schedule: ArrivalSchedule::start(seq, now_ns),
             next_out: seq,

@@ -24,7 +24,6 @@ impl Direction {
         self.metrics.counters.held += 1;
         self.metrics.counters.substituted += 1;
         self.pending.clear();
-        self.lost_at = Some(seq);
         sink.event(now_ns, DirectionEvent::StreamLost { last_sequence: seq });
     }
 

@@ -518,13 +518,13 @@ fn a_lost_stream_ends_with_one_safe_sample_and_a_stream_lost_event() {
         Some(DirectionEvent::StreamLost { last_sequence }) if *last_sequence == last.sequence
     ));
     assert!(!d.is_active());
-    // A straggler of the lost stream does not publish its sequence again.
+    // Nothing more until the stream returns, as a new session.
     let n = sink.out.len();
-    d.on_sample(101 * MS, &real(last.sequence), &mut sink);
-    d.poll(102 * MS, &mut sink);
+    d.poll(200 * MS, &mut sink);
     assert_eq!(sink.out.len(), n);
-    d.on_sample(103 * MS, &real(last.sequence + 1), &mut sink);
+    d.on_sample(201 * MS, &real(last.sequence + 1), &mut sink);
     assert_eq!(sink.out.last().unwrap().sequence, last.sequence + 1);
+    assert_eq!(d.metrics().counters.sessions, 2);
 }
 
 #[test]
@@ -708,4 +708,31 @@ proptest! {
         let breaks = sink.out.windows(2).filter(|w| w[1].sequence != w[0].sequence + 1).count();
         prop_assert!(breaks < starts.max(1));
     }
+}
+
+#[test]
+fn a_predictor_fed_off_thread_takes_over_with_the_samples_published_meanwhile() {
+    let mut d = direction(50);
+    let mut sink = Collect::default();
+    for k in 0..10 {
+        d.on_sample(k * MS, &real(k), &mut sink);
+    }
+    let replay = d.replay();
+    let mut fresh: Box<dyn Predictor> = Box::new(LinearExtrapolation::new(9, 32).unwrap());
+    replay.feed(fresh.as_mut());
+    // Forwarded while the new predictor was being built.
+    for k in 10..12 {
+        d.on_sample(k * MS, &real(k), &mut sink);
+    }
+    let old = d.swap_predictor(fresh, &replay, 12 * MS, &mut sink);
+    assert_eq!(old.id(), PredictorId::Linear);
+    assert!(matches!(
+        sink.events.last(),
+        Some(DirectionEvent::PredictorReloaded { .. })
+    ));
+    d.poll(12 * MS + MS / 2 + 1, &mut sink);
+    let twelve = sink.out.last().unwrap();
+    assert_eq!(twelve.sequence, 12);
+    assert_eq!(twelve.predictor, PredictorId::Linear as u8);
+    assert!((twelve.values[0] - real(12).values[0]).abs() < 1e-12);
 }
