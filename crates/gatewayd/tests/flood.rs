@@ -7,22 +7,11 @@ mod harness;
 
 use std::time::{Duration, Instant};
 
-use harness::{Scene, last_stats, read_mcap};
-use iceoryx2::prelude::*;
+use harness::{Scene, last_stats, pubsub_exists, read_mcap};
 use tactile_gatewayd::{OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node};
 use tactile_signal::{Sample, Side};
 
 const ROBOT_SAMPLES: u64 = 2000;
-
-fn exists(name: &str) -> bool {
-    let service = ServiceName::new(name).expect("service name");
-    ipc::Service::does_exist(
-        &service,
-        Config::global_config(),
-        MessagingPattern::PublishSubscribe,
-    )
-    .expect("service lookup")
-}
 
 #[test]
 fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
@@ -34,7 +23,7 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
         format!("{}/robot/out", scene.name),
     );
     let start = Instant::now();
-    while !exists(&op_in) || !exists(&rb_out) {
+    while !pubsub_exists(&op_in) || !pubsub_exists(&rb_out) {
         assert!(start.elapsed() < scene.remaining(), "watchdog: no gateway");
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -92,10 +81,14 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
     }
     gw.wait_success(&scene);
 
-    let seqs: Vec<u64> = received.iter().map(|s| s.sequence).collect();
-    for pair in seqs.windows(2) {
-        assert!(pair[0] < pair[1], "robot stream out of order: {pair:?}");
-    }
+    // The peer's connection handshake may have been a session of its own
+    // (lost, then restarted from 0): the stream is the last session.
+    let all: Vec<u64> = received.iter().map(|s| s.sequence).collect();
+    let start = all
+        .windows(2)
+        .rposition(|w| w[1] <= w[0])
+        .map_or(0, |i| i + 1);
+    let seqs = &all[start..];
     for seq in 20..ROBOT_SAMPLES {
         assert!(
             seqs.binary_search(&seq).is_ok(),

@@ -6,23 +6,12 @@ mod harness;
 
 use std::time::{Duration, Instant};
 
-use harness::Scene;
-use iceoryx2::prelude::*;
+use harness::{Scene, pubsub_exists};
 use tactile_gatewayd::{OUTPUT_PUBLISHERS, SampleSender, create_node};
-
-fn service_exists(name: &str) -> bool {
-    let service = ServiceName::new(name).expect("service name");
-    ipc::Service::does_exist(
-        &service,
-        Config::global_config(),
-        MessagingPattern::PublishSubscribe,
-    )
-    .expect("service lookup")
-}
 
 fn wait_for_service(scene: &Scene, name: &str) {
     let start = Instant::now();
-    while !service_exists(name) {
+    while !pubsub_exists(name) {
         assert!(
             start.elapsed() < scene.remaining(),
             "watchdog: {name} never appeared"

@@ -71,11 +71,12 @@ fn real(seq: u64) -> Sample {
     Sample::real(Side::Operator, seq, seq * MS, &v).expect("sample")
 }
 
+fn with_linear(params: DirectionParams) -> Direction {
+    Direction::new(params, Box::new(LinearExtrapolation::new(9, 32).unwrap()))
+}
+
 fn direction(max_predictions: u32) -> Direction {
-    Direction::new(
-        params(max_predictions),
-        Box::new(LinearExtrapolation::new(9, 32).unwrap()),
-    )
+    with_linear(params(max_predictions))
 }
 
 /// Feeds arrivals (time, sample) in time order, polling in between.
@@ -193,7 +194,7 @@ fn an_overtaking_sample_waits_for_the_earlier_one() {
     // Overtaking is tolerated when the slack exceeds a period.
     let mut p = params(50);
     p.stream.slack_ns = 2 * MS;
-    let mut d = Direction::new(p, Box::new(LinearExtrapolation::new(9, 32).unwrap()));
+    let mut d = with_linear(p);
     let arrivals = vec![
         (0, real(0)),
         (2 * MS + 100, real(2)),
@@ -467,7 +468,7 @@ fn sequences_near_u64_max_are_refused_or_resync_without_overflow() {
 fn a_forward_jump_forwards_the_real_sample_waiting_in_the_reorder_buffer() {
     let mut p = params(50);
     p.stream.slack_ns = 5 * MS;
-    let mut d = Direction::new(p, Box::new(LinearExtrapolation::new(9, 32).unwrap()));
+    let mut d = with_linear(p);
     let mut sink = Collect::default();
     d.on_sample(0, &real(0), &mut sink);
     d.on_sample(MS, &real(2), &mut sink); // waits for 1
@@ -494,10 +495,7 @@ fn safety_params(max_predictions: u32, recover: u32, timeout_ms: u64) -> Directi
 
 #[test]
 fn a_lost_stream_ends_with_one_safe_sample_and_a_stream_lost_event() {
-    let mut d = Direction::new(
-        safety_params(3, 1, 30),
-        Box::new(LinearExtrapolation::new(9, 32).unwrap()),
-    );
+    let mut d = with_linear(safety_params(3, 1, 30));
     let mut sink = Collect::default();
     for k in 0..4 {
         d.on_sample(k * MS, &real(k), &mut sink);
@@ -531,10 +529,7 @@ fn a_lost_stream_ends_with_one_safe_sample_and_a_stream_lost_event() {
 fn one_real_sample_does_not_restore_the_prediction_budget() {
     // Budget 3, restored by 5 real samples in a row: three misses, one real
     // sample, one miss is the fourth prediction of the budget.
-    let mut d = Direction::new(
-        safety_params(3, 5, 1000),
-        Box::new(LinearExtrapolation::new(9, 32).unwrap()),
-    );
+    let mut d = with_linear(safety_params(3, 5, 1000));
     let mut arrivals: Vec<(u64, Sample)> = (0..4).map(|k| (k * MS, real(k))).collect();
     arrivals.push((7 * MS, real(7)));
     let sink = drive(&mut d, arrivals, 8 * MS + MS / 2 + 1);
@@ -552,10 +547,7 @@ fn one_real_sample_does_not_restore_the_prediction_budget() {
 
 #[test]
 fn the_output_ramps_out_of_the_hold_instead_of_stepping_back() {
-    let mut d = Direction::new(
-        safety_params(2, 1, 1000),
-        Box::new(LinearExtrapolation::new(9, 32).unwrap()),
-    );
+    let mut d = with_linear(safety_params(2, 1, 1000));
     let mut sink = Collect::default();
     for k in 0..3 {
         d.on_sample(k * MS, &real(k), &mut sink);
@@ -597,7 +589,7 @@ fn real_samples_outside_the_envelope_are_malformed_and_outputs_are_rate_limited(
             max_step: 0.05,
         };
     }
-    let mut d = Direction::new(p, Box::new(LinearExtrapolation::new(9, 32).unwrap()));
+    let mut d = with_linear(p);
     let mut sink = Collect::default();
     let at = |seq: u64, v: f64| Sample::real(Side::Operator, seq, seq * MS, &[v; 9]).unwrap();
     d.on_sample(0, &at(0, 0.0), &mut sink);

@@ -347,3 +347,16 @@ pub fn samples(messages: &[Message], topic: &str) -> Vec<tactile_signal::Sample>
         .map(|m| tactile_signal::Sample::from_le_bytes(&m.data).expect("sample bytes"))
         .collect()
 }
+
+/// Whether a publish-subscribe service of that name exists (a gateway has
+/// opened its ports).
+pub fn pubsub_exists(name: &str) -> bool {
+    use iceoryx2::prelude::*;
+    let service = ServiceName::new(name).expect("service name");
+    ipc::Service::does_exist(
+        &service,
+        Config::global_config(),
+        MessagingPattern::PublishSubscribe,
+    )
+    .expect("service lookup")
+}
