@@ -592,7 +592,7 @@ impl Direction {
                 out.flags |= SampleFlags::DECAYED.bits();
             }
         }
-        s.budget.real(safety.recover_samples);
+        s.budget.real(safety.max_predictions);
         s.last_source_ns = out.source_time_ns;
         s.last_source_sequence = seq;
         s.last_real = Some((seq, p.sample.values));

@@ -3,10 +3,17 @@
 //! The hold engages when a substitute would use more than `N` predictions of
 //! the budget, when the predictor fails or yields a non-finite value, or when
 //! any channel's predicted variance exceeds the limit (NaN included). Every
-//! substitute spends one prediction of the budget; the budget is restored
-//! only after `R` real samples in a row (`recover-samples`), so a stream that
-//! delivers one real sample between long gaps cannot keep the predictor in
-//! charge. While it holds, every substitute keeps the last published
+//! substitute spends one prediction of the budget and every real sample
+//! refunds `N / R` of one (`R` = `recover-samples`), never beyond the full
+//! budget: `R` real samples in a row restore all of it, one real sample
+//! between long gaps does not, so such a stream cannot keep the predictor in
+//! charge. In units of `1/R` prediction, with `s` the amount spent,
+//!
+//! ```text
+//! substitute: s ← s + R,    real: s ← max(0, s − N),    hold when ⌈s/R⌉ > N.
+//! ```
+//!
+//! While it holds, every substitute keeps the last published
 //! position, has zero velocity and scales the last force by
 //!
 //! ```text
@@ -35,7 +42,8 @@ pub struct SafetyParams {
     /// Predictions of the budget: consecutive substitutions before the
     /// safety hold engages.
     pub max_predictions: u32,
-    /// Real samples in a row after which the budget is full again.
+    /// Real samples in a row after which the budget is full again (each
+    /// refunds `max_predictions / recover_samples` predictions).
     pub recover_samples: u32,
     /// Predicted variance above which the safety hold engages.
     pub variance_limit: f64,
@@ -110,27 +118,25 @@ impl SafetyParams {
     }
 }
 
-/// The prediction budget of a session.
+/// The prediction budget of a session, spent in units of `1/R` prediction
+/// (see the module docs).
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Budget {
-    spent: u32,
-    real_run: u32,
+    spent: u64,
 }
 
 impl Budget {
-    /// A substitute spends one prediction; returns the predictions spent.
-    pub(crate) fn spend(&mut self) -> u32 {
-        self.real_run = 0;
-        self.spent = self.spent.saturating_add(1);
-        self.spent
+    /// A substitute spends one prediction; returns the predictions spent
+    /// (rounded up).
+    pub(crate) fn spend(&mut self, recover: u32) -> u32 {
+        let r = u64::from(recover.max(1));
+        self.spent = self.spent.saturating_add(r);
+        u32::try_from(self.spent.div_ceil(r)).unwrap_or(u32::MAX)
     }
 
-    /// A real sample was published: `recover` of them in a row restore it.
-    pub(crate) fn real(&mut self, recover: u32) {
-        self.real_run = self.real_run.saturating_add(1);
-        if self.real_run >= recover {
-            self.spent = 0;
-        }
+    /// A real sample was published: it refunds `N/R` of a prediction.
+    pub(crate) fn real(&mut self, max_predictions: u32) {
+        self.spent = self.spent.saturating_sub(u64::from(max_predictions));
     }
 }
 

@@ -95,7 +95,7 @@ impl Direction {
         let Some(s) = self.session.as_mut() else {
             return;
         };
-        let spent = s.budget.spend();
+        let spent = s.budget.spend(safety.recover_samples);
         s.last_real = None;
         let trip = safety.trip(prediction, spent, &self.variance[..n]);
         if let (Some(reason), None) = (trip, &s.hold) {
