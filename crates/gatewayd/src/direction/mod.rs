@@ -4,6 +4,8 @@
 mod gate;
 mod reorder;
 mod safety;
+#[cfg(test)]
+mod safety_tests;
 mod schedule;
 mod score_window;
 mod substitute;
