@@ -1,22 +1,29 @@
 //! One direction of the gateway: sequence tracking, deadlines, substitution,
 //! late-sample scoring, duplicate and reorder handling, and the safety hold.
 
+mod gate;
 mod reorder;
 mod safety;
+#[cfg(test)]
+mod safety_tests;
 mod schedule;
 mod score_window;
+mod substitute;
 #[cfg(test)]
 mod tests;
 
 use hdrhistogram::Histogram;
 
 use tactile_predictor::{PredictError, Predictor};
-use tactile_signal::{ChannelKind, MAX_CHANNELS, PredictorId, Sample, SampleFlags, Schema, Side};
+use tactile_signal::{
+    ChannelKind, MAX_CHANNELS, PredictorId, RejectReason, Sample, SampleFlags, Schema, Side,
+};
 
 use crate::counters::DirectionCounters;
 use crate::score::OnlineScore;
+pub use gate::Envelope;
 use reorder::{Pending, ReorderBuffer};
-use safety::Hold;
+use safety::{Budget, Hold, Release};
 pub use safety::{SafetyParams, SafetyReason};
 use schedule::ArrivalSchedule;
 use score_window::{OutStatus, ScoreWindow};
@@ -69,9 +76,11 @@ pub enum DirectionEvent {
         /// Whether a running session was replaced.
         resync: bool,
     },
-    /// No sample for the stream timeout: substitution stopped.
+    /// No sample for the stream timeout: a final sample in the safe state
+    /// (position held, velocity and force zero, `HELD | DECAYED`) was
+    /// published and substitution stopped.
     StreamLost {
-        /// Last sequence published.
+        /// Sequence of the final safe sample.
         last_sequence: u64,
     },
     /// The safety hold engaged.
@@ -81,7 +90,7 @@ pub enum DirectionEvent {
         /// Why.
         reason: SafetyReason,
     },
-    /// A real sample ended the safety hold.
+    /// A real sample ended the safety hold; the output ramps back to the stream.
     SafetyReleased {
         /// The real sample's sequence.
         sequence: u64,
@@ -91,6 +100,26 @@ pub enum DirectionEvent {
         /// Which predictor now leads.
         predictor: PredictorId,
     },
+}
+
+/// A direction's recent outputs, copied for a predictor that is built and
+/// fed on another thread.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    session: u64,
+    next: u64,
+    channels: usize,
+    rows: Vec<(u64, [f64; MAX_CHANNELS])>,
+}
+
+impl Replay {
+    /// Resets `predictor` and feeds it the outputs, oldest first.
+    pub fn feed(&self, predictor: &mut dyn Predictor) {
+        predictor.reset();
+        for (seq, values) in &self.rows {
+            let _ = predictor.observe(*seq, &values[..self.channels]);
+        }
+    }
 }
 
 /// Where a direction's results go: the wire, the recording, the log.
@@ -145,9 +174,12 @@ struct Session {
     last_arrival_ns: u64,
     last_source_ns: u64,
     last_source_sequence: u64,
-    consecutive_substitutions: u32,
+    budget: Budget,
     hold: Option<Hold>,
-    last_output: [f64; MAX_CHANNELS],
+    release: Option<Release>,
+    /// The real sample published as `next_out − 1`, if that one was real:
+    /// the reference of the next real sample's step check.
+    last_real: Option<(u64, [f64; MAX_CHANNELS])>,
 }
 
 /// One direction of the gateway: sequence tracking, deadlines, substitution,
@@ -159,6 +191,12 @@ struct Session {
 /// of sequence `s` is `anchor + (s − s₀)·period + slack`, where the anchor is
 /// the earliest arrival offset seen over a window of `anchor_window` arrivals,
 /// so jitter only ever adds delay relative to the anchor.
+///
+/// Every output, real, predicted, held or late, leaves through one gate
+/// (the envelope of [`SafetyParams::envelope`]): no value published is
+/// non-finite, outside its bounds or further than one step from the
+/// previous output. A stream that stays silent for the stream timeout ends
+/// with one sample in the safe state.
 ///
 /// The direction never reads a clock; every call passes `now_ns`, which makes
 /// it deterministic under test.
@@ -176,6 +214,8 @@ pub struct Direction {
     score: OnlineScore,
     mean: [f64; MAX_CHANNELS],
     variance: [f64; MAX_CHANNELS],
+    /// The last output published, in any session: the gate's reference.
+    last_output: Option<[f64; MAX_CHANNELS]>,
 }
 
 impl std::fmt::Debug for Direction {
@@ -215,6 +255,7 @@ impl Direction {
             score: OnlineScore::new(&params.accuracy_range),
             mean: [0.0; MAX_CHANNELS],
             variance: [0.0; MAX_CHANNELS],
+            last_output: None,
             params,
         }
     }
@@ -260,10 +301,7 @@ impl Direction {
     pub fn next_wakeup_ns(&self) -> Option<u64> {
         let s = self.session.as_ref()?;
         let deadline = self.deadline_ns(s, s.next_out);
-        let timeout = s
-            .last_arrival_ns
-            .saturating_add(self.params.stream.stream_timeout_ns);
-        Some(deadline.min(timeout))
+        Some(deadline.min(self.lost_ns(s)))
     }
 
     fn deadline_ns(&self, s: &Session, sequence: u64) -> u64 {
@@ -272,27 +310,65 @@ impl Direction {
             .deadline_ns(sequence, stream.period_ns, stream.slack_ns)
     }
 
-    /// Swaps in a new predictor, replaying the recent outputs as its history
-    /// so the stream continues without a cold start.
-    pub fn replace_predictor(
+    /// When the session's stream counts as lost without a further arrival.
+    fn lost_ns(&self, s: &Session) -> u64 {
+        s.last_arrival_ns
+            .saturating_add(self.params.stream.stream_timeout_ns)
+    }
+
+    /// The recent outputs of the running session, for a predictor being
+    /// built off the forwarding thread ([`Replay::feed`]).
+    pub fn replay(&self) -> Replay {
+        let rows = match &self.session {
+            Some(s) => self
+                .outputs
+                .recent(s.schedule.start_sequence(), s.next_out)
+                .map(|rec| (rec.sequence, rec.values))
+                .collect(),
+            None => Vec::new(),
+        };
+        Replay {
+            session: self.metrics.counters.sessions,
+            next: self.session.as_ref().map_or(0, |s| s.next_out),
+            channels: self.channels,
+            rows,
+        }
+    }
+
+    /// Swaps in `predictor`, already fed `replay` off the forwarding thread:
+    /// only the outputs published since the replay was taken are fed here
+    /// (all of the session's if a new session began meanwhile). Returns the
+    /// old predictor, for the caller to drop off the forwarding thread (a
+    /// GP joins its refit thread on drop).
+    pub fn swap_predictor(
         &mut self,
         mut predictor: Box<dyn Predictor>,
+        replay: &Replay,
         now_ns: u64,
         sink: &mut impl DirectionSink,
-    ) {
-        predictor.reset();
+    ) -> Box<dyn Predictor> {
         if let Some(s) = &self.session {
-            for rec in self.outputs.recent(s.schedule.start_sequence(), s.next_out) {
+            let from = if replay.session == self.metrics.counters.sessions {
+                replay.next
+            } else {
+                predictor.reset();
+                0
+            };
+            let first = s.schedule.start_sequence().max(from);
+            for rec in self.outputs.recent(first, s.next_out) {
                 let _ = predictor.observe(rec.sequence, &rec.values[..self.channels]);
             }
+        } else {
+            predictor.reset();
         }
-        self.predictor = predictor;
+        let old = std::mem::replace(&mut self.predictor, predictor);
         sink.event(
             now_ns,
             DirectionEvent::PredictorReloaded {
                 predictor: self.predictor.id(),
             },
         );
+        old
     }
 
     /// Handles one received sample. A sample still queued when its deadline
@@ -303,6 +379,15 @@ impl Direction {
         sink.record_input(now_ns, sample);
         if let Err(reject) = sample.validate(&self.params.schema) {
             self.metrics.counters.count_malformed(reject.reason);
+            return;
+        }
+        let envelope = &self.params.safety.envelope;
+        if let Some(channel) = gate::outside(envelope, sample.values(), None) {
+            self.metrics
+                .counters
+                .count_malformed(RejectReason::OutsideEnvelope {
+                    channel: channel as u8,
+                });
             return;
         }
         let seq = sample.sequence;
@@ -332,13 +417,18 @@ impl Direction {
         }
         self.metrics.counters.on_time += 1;
         // A sample too far ahead for the reorder buffer forces the earlier
-        // gaps to be substituted now rather than overwrite held samples.
+        // sequence numbers out now (waiting real samples forwarded, gaps
+        // substituted) rather than overwrite held samples. `seq ≥ next_out`
+        // here and stays so: the difference cannot wrap.
         let cap = self.pending.capacity();
         while let Some(s) = &self.session
-            && seq >= s.next_out + cap
+            && seq - s.next_out >= cap
         {
             let next = s.next_out;
-            self.substitute(now_ns, next, sink);
+            match self.pending.take(next) {
+                Some(p) => self.forward(now_ns, &p, sink),
+                None => self.substitute(now_ns, next, sink),
+            }
         }
         self.pending.insert(Pending {
             sample: *sample,
@@ -348,28 +438,27 @@ impl Direction {
     }
 
     /// Resolves every deadline that has passed by `now_ns` and detects a lost
-    /// stream.
+    /// stream. Deadlines due before the stream counts as lost are resolved
+    /// first, so a sample waiting in the reorder buffer is still forwarded.
     pub fn poll(&mut self, now_ns: u64, sink: &mut impl DirectionSink) {
         loop {
             let Some(s) = &self.session else { return };
-            if now_ns.saturating_sub(s.last_arrival_ns) > self.params.stream.stream_timeout_ns {
-                let last_sequence = s.next_out.saturating_sub(1);
-                self.session = None;
-                self.pending.clear();
-                sink.event(now_ns, DirectionEvent::StreamLost { last_sequence });
-                return;
-            }
             let next = s.next_out;
             let deadline = self.deadline_ns(s, next);
-            if now_ns < deadline {
+            let lost_ns = self.lost_ns(s);
+            if deadline <= now_ns && deadline <= lost_ns {
+                self.substitute(now_ns, next, sink);
+                let published_ns = sink.clock_ns().unwrap_or(now_ns);
+                self.metrics
+                    .substitution_delay_ns
+                    .saturating_record(published_ns.saturating_sub(deadline).max(1));
+                self.release(now_ns, sink);
+            } else if now_ns > lost_ns {
+                self.end_stream(now_ns, sink);
+                return;
+            } else {
                 return;
             }
-            self.substitute(now_ns, next, sink);
-            let published_ns = sink.clock_ns().unwrap_or(now_ns);
-            self.metrics
-                .substitution_delay_ns
-                .saturating_record(published_ns.saturating_sub(deadline).max(1));
-            self.release(now_ns, sink);
         }
     }
 
@@ -389,9 +478,10 @@ impl Direction {
             last_arrival_ns: now_ns,
             last_source_ns: 0,
             last_source_sequence: seq,
-            consecutive_substitutions: 0,
+            budget: Budget::default(),
             hold: None,
-            last_output: [0.0; MAX_CHANNELS],
+            release: None,
+            last_real: None,
         });
         self.metrics.counters.sessions += 1;
         sink.event(
@@ -436,9 +526,7 @@ impl Direction {
                     out.flags = SampleFlags::REAL.bits() | SampleFlags::LATE.bits();
                     out.predictor = PredictorId::None as u8;
                     out.variance = [0.0; MAX_CHANNELS];
-                    counters.clamped += self.params.safety.clamp(&mut out.values);
-                    sink.publish(&out);
-                    sink.record_output(now_ns, &out);
+                    self.emit(now_ns, &mut out, sink);
                 }
             }
         }
@@ -460,35 +548,88 @@ impl Direction {
         }
     }
 
+    /// Publishes real sample `p` (its turn has come), or, when it steps
+    /// outside the envelope, counts it malformed and substitutes it.
     fn forward(&mut self, now_ns: u64, p: &Pending, sink: &mut impl DirectionSink) {
         let seq = p.sample.sequence;
+        let Some(s) = self.session.as_mut() else {
+            return;
+        };
+        let previous_real = s
+            .last_real
+            .filter(|(q, _)| q.checked_add(1) == Some(seq))
+            .map(|(_, v)| v);
+        let envelope = &self.params.safety.envelope;
+        if let Some(channel) = gate::outside(envelope, p.sample.values(), previous_real.as_ref()) {
+            self.metrics
+                .counters
+                .count_malformed(RejectReason::OutsideEnvelope {
+                    channel: channel as u8,
+                });
+            self.substitute(now_ns, seq, sink);
+            return;
+        }
         let mut out = p.sample;
         out.flags = SampleFlags::REAL.bits();
         out.predictor = PredictorId::None as u8;
         out.variance = [0.0; MAX_CHANNELS];
         out.values[self.channels..].fill(0.0);
-        self.metrics.counters.clamped += self.params.safety.clamp(&mut out.values);
-        let s = self
-            .session
-            .as_mut()
-            .expect("forward runs inside a session");
+        let (stream, safety) = (&self.params.stream, &self.params.safety);
         if s.hold.take().is_some() {
+            s.release = Some(Release {
+                start_sequence: seq,
+                from: self.last_output.unwrap_or(out.values),
+            });
             sink.event(now_ns, DirectionEvent::SafetyReleased { sequence: seq });
         }
-        s.consecutive_substitutions = 0;
+        if let Some(r) = s.release {
+            if r.blend(
+                seq,
+                stream.period_ns,
+                safety.release_ramp_ns,
+                &mut out.values,
+            ) {
+                s.release = None;
+            } else {
+                out.flags |= SampleFlags::DECAYED.bits();
+            }
+        }
+        s.budget.real(safety.max_predictions);
         s.last_source_ns = out.source_time_ns;
         s.last_source_sequence = seq;
-        s.last_output = out.values;
+        s.last_real = Some((seq, p.sample.values));
         s.next_out = seq + 1;
-        sink.publish(&out);
+        self.emit(now_ns, &mut out, sink);
         // After publishing: the predictor's update is off the forwarding path.
         self.observe_real(seq, p.sample.values());
-        sink.record_output(now_ns, &out);
         self.metrics.counters.forwarded += 1;
         self.metrics
             .residence_ns
             .saturating_record(now_ns.saturating_sub(p.arrived_ns).max(1));
         self.outputs.store(seq, OutStatus::Real, &out);
+    }
+
+    /// The one way out: the envelope gate, then the wire and the recording.
+    /// A real sample the gate had to change is flagged `DECAYED`: what the
+    /// receiver gets is no longer the measured value.
+    fn emit(&mut self, now_ns: u64, out: &mut Sample, sink: &mut impl DirectionSink) {
+        let envelope = &self.params.safety.envelope;
+        let gated = gate::gate(
+            envelope,
+            self.last_output.as_ref(),
+            &mut out.values,
+            &mut out.variance,
+        );
+        let counters = &mut self.metrics.counters;
+        counters.clamped += gated.clamped;
+        counters.gated_non_finite += gated.non_finite;
+        if gated.clamped > 0 && out.sample_flags().contains(SampleFlags::REAL) {
+            out.flags |= SampleFlags::DECAYED.bits();
+        }
+        out.clear_reserved();
+        self.last_output = Some(out.values);
+        sink.publish(out);
+        sink.record_output(now_ns, out);
     }
 
     /// Feeds a forwarded real sample to the predictor. A predictor whose
@@ -508,86 +649,5 @@ impl Direction {
             }
             Err(_) => counters.predictor_errors += 1,
         }
-    }
-
-    fn substitute(&mut self, now_ns: u64, seq: u64, sink: &mut impl DirectionSink) {
-        let n = self.channels;
-        let predicted = self
-            .predictor
-            .predict_next(seq, &mut self.mean[..n], &mut self.variance[..n])
-            .is_ok();
-        let source = self.predictor.id();
-        let counters = &mut self.metrics.counters;
-        let (stream, safety) = (&self.params.stream, &self.params.safety);
-        let s = self
-            .session
-            .as_mut()
-            .expect("substitute runs inside a session");
-        s.consecutive_substitutions = s.consecutive_substitutions.saturating_add(1);
-        if !predicted {
-            counters.predictor_errors += 1;
-        }
-        let trip = safety.trip(predicted, s.consecutive_substitutions, &self.variance[..n]);
-        if let (Some(reason), None) = (trip, &s.hold) {
-            s.hold = Some(Hold {
-                start_sequence: seq,
-                values: s.last_output,
-            });
-            sink.event(
-                now_ns,
-                DirectionEvent::SafetyEngaged {
-                    sequence: seq,
-                    reason,
-                },
-            );
-        }
-
-        let source_ns = schedule::substitute_source_ns(
-            s.last_source_ns,
-            s.last_source_sequence,
-            seq,
-            stream.period_ns,
-        );
-        let mut out = if let Some(hold) = &s.hold {
-            let (values, decayed) = hold.output(
-                seq,
-                stream.period_ns,
-                safety.force_ramp_ns,
-                &self.velocity_channels,
-                &self.force_channels,
-            );
-            let mut out = Sample::predicted(
-                self.side,
-                seq,
-                source_ns,
-                PredictorId::Hold,
-                &values[..n],
-                &[0.0; MAX_CHANNELS][..n],
-            )
-            .expect("a direction's channels fit the wire (checked by the config)");
-            out.flags |= SampleFlags::HELD.bits();
-            if decayed {
-                out.flags |= SampleFlags::DECAYED.bits();
-            }
-            counters.held += 1;
-            out
-        } else {
-            Sample::predicted(
-                self.side,
-                seq,
-                source_ns,
-                source,
-                &self.mean[..n],
-                &self.variance[..n],
-            )
-            .expect("a direction's channels fit the wire (checked by the config)")
-        };
-        counters.clamped += safety.clamp(&mut out.values);
-        s.last_output = out.values;
-        s.next_out = seq + 1;
-        sink.publish(&out);
-        sink.record_output(now_ns, &out);
-        counters.substituted += 1;
-        self.outputs.store(seq, OutStatus::Substituted, &out);
     }
 }

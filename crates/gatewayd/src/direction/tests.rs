@@ -4,9 +4,9 @@ use super::*;
 use tactile_predictor::LinearExtrapolation;
 
 #[derive(Default)]
-struct Collect {
-    out: Vec<Sample>,
-    events: Vec<DirectionEvent>,
+pub(super) struct Collect {
+    pub(super) out: Vec<Sample>,
+    pub(super) events: Vec<DirectionEvent>,
 }
 
 impl DirectionSink for Collect {
@@ -20,9 +20,9 @@ impl DirectionSink for Collect {
     }
 }
 
-const MS: u64 = 1_000_000;
+pub(super) const MS: u64 = 1_000_000;
 
-fn params(max_predictions: u32) -> DirectionParams {
+pub(super) fn params(max_predictions: u32) -> DirectionParams {
     let schema = Schema::paper_default(Side::Operator);
     let n = schema.len();
     DirectionParams {
@@ -39,29 +39,48 @@ fn params(max_predictions: u32) -> DirectionParams {
         },
         safety: SafetyParams {
             max_predictions,
+            recover_samples: 1,
             variance_limit: 1e9,
             force_ramp_ns: 10 * MS,
-            output_limit: schema.channels.iter().map(|c| c.limit).collect(),
+            release_ramp_ns: 1,
+            envelope: schema
+                .channels
+                .iter()
+                .map(|c| Envelope {
+                    min: -c.limit,
+                    max: c.limit,
+                    max_step: 2.0 * c.limit,
+                })
+                .collect(),
         },
         accuracy_range: vec![1.0; n],
         schema,
     }
 }
 
-fn real(seq: u64) -> Sample {
+/// Sample `seq` with the values of `real(seq mod 1000)`, at time 0.
+pub(super) fn at_seq(seq: u64) -> Sample {
+    let mut s = real(seq % 1000);
+    s.sequence = seq;
+    s.source_time_ns = 0;
+    s
+}
+
+pub(super) fn real(seq: u64) -> Sample {
     let v: Vec<f64> = (0..9).map(|c| 0.01 * (seq as f64 + c as f64)).collect();
     Sample::real(Side::Operator, seq, seq * MS, &v).expect("sample")
 }
 
-fn direction(max_predictions: u32) -> Direction {
-    Direction::new(
-        params(max_predictions),
-        Box::new(LinearExtrapolation::new(9, 32).unwrap()),
-    )
+pub(super) fn with_linear(params: DirectionParams) -> Direction {
+    Direction::new(params, Box::new(LinearExtrapolation::new(9, 32).unwrap()))
+}
+
+pub(super) fn direction(max_predictions: u32) -> Direction {
+    with_linear(params(max_predictions))
 }
 
 /// Feeds arrivals (time, sample) in time order, polling in between.
-fn drive(d: &mut Direction, mut arrivals: Vec<(u64, Sample)>, end_ns: u64) -> Collect {
+pub(super) fn drive(d: &mut Direction, mut arrivals: Vec<(u64, Sample)>, end_ns: u64) -> Collect {
     arrivals.sort_by_key(|a| a.0);
     let mut sink = Collect::default();
     for (t, s) in arrivals {
@@ -175,7 +194,7 @@ fn an_overtaking_sample_waits_for_the_earlier_one() {
     // Overtaking is tolerated when the slack exceeds a period.
     let mut p = params(50);
     p.stream.slack_ns = 2 * MS;
-    let mut d = Direction::new(p, Box::new(LinearExtrapolation::new(9, 32).unwrap()));
+    let mut d = with_linear(p);
     let arrivals = vec![
         (0, real(0)),
         (2 * MS + 100, real(2)),
