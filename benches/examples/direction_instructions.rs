@@ -16,7 +16,9 @@
 //!
 //! Divide the collected instructions by `N`.
 
-use tactile_gatewayd::{Direction, DirectionParams, DirectionSink, SafetyParams, StreamParams};
+use tactile_gatewayd::{
+    Direction, DirectionParams, DirectionSink, Envelope, SafetyParams, StreamParams,
+};
 use tactile_predictor::LinearExtrapolation;
 use tactile_signal::{Sample, Schema, Side};
 
@@ -54,9 +56,19 @@ fn params() -> DirectionParams {
         },
         safety: SafetyParams {
             max_predictions: 1_000_000,
+            recover_samples: 1,
             variance_limit: 1e9,
             force_ramp_ns: 10 * MS,
-            output_limit: schema.channels.iter().map(|c| c.limit).collect(),
+            release_ramp_ns: 1,
+            envelope: schema
+                .channels
+                .iter()
+                .map(|c| Envelope {
+                    min: -c.limit,
+                    max: c.limit,
+                    max_step: 2.0 * c.limit,
+                })
+                .collect(),
         },
         accuracy_range: vec![1.0; n],
         schema,
