@@ -22,14 +22,24 @@ impl OutputRejections {
     }
 }
 
-/// The first non-finite value of a prediction, mean before variance, as the
-/// error that refuses it.
+/// The first value of a prediction that cannot be used, mean before
+/// variance, as the error that refuses it: a mean that is not finite, or a
+/// variance that is NaN or negative. An infinite variance is allowed: it is
+/// how the extrapolations say "unknown" before they have seen enough
+/// samples, it never passes an uncertainty gate, and the gateway publishes
+/// it as its largest finite value.
 pub fn check_prediction(mean: &[f64], variance: &[f64]) -> Result<(), PredictError> {
     let first = |output: &'static str, values: &[f64]| {
         values
             .iter()
             .enumerate()
-            .find(|(_, v)| !v.is_finite())
+            .find(|(_, &v)| {
+                if output == "mean" {
+                    !v.is_finite()
+                } else {
+                    v.is_nan() || v < 0.0
+                }
+            })
             .map(|(channel, &value)| PredictError::NonFiniteOutput {
                 output,
                 channel,
