@@ -281,6 +281,46 @@ pub fn windows(
     Ok(out)
 }
 
+/// [`windows`] with none spanning a gap: `gaps` are rows (ascending, as
+/// [`ReceivedTrace::gaps`](crate::ReceivedTrace::gaps)) whose predecessor is
+/// not the previous sample, so a window that holds row `g - 1` and row `g`
+/// joins two stretches that never met. Returns the windows that lie wholly
+/// between gaps and how many of the gap-free stride grid were dropped.
+pub fn windows_between_gaps(
+    trace: &Trace,
+    rows: Range<usize>,
+    spec: &WindowSpec,
+    normalisation: Option<&Normalisation>,
+    gaps: &[usize],
+) -> Result<(Windows, usize), WindowError> {
+    let all = windows(trace, rows, spec, normalisation)?;
+    if gaps.is_empty() {
+        return Ok((all, 0));
+    }
+    let span = spec.history + spec.horizon;
+    let (iw, tw) = (all.input_width(), all.target_width());
+    let mut kept = Windows {
+        spec: all.spec.clone(),
+        channels: all.channels,
+        inputs: Vec::with_capacity(all.inputs.len()),
+        targets: Vec::with_capacity(all.targets.len()),
+        target_rows: Vec::with_capacity(all.len()),
+    };
+    for (k, &target_row) in all.target_rows.iter().enumerate() {
+        let start = target_row - spec.history;
+        // A gap at `start` only cuts it from rows before the window.
+        let first = gaps.partition_point(|&g| g <= start);
+        if gaps.get(first).is_some_and(|&g| g < start + span) {
+            continue;
+        }
+        kept.inputs.extend_from_slice(&all.inputs[k * iw..(k + 1) * iw]);
+        kept.targets.extend_from_slice(&all.targets[k * tw..(k + 1) * tw]);
+        kept.target_rows.push(target_row);
+    }
+    let dropped = all.len() - kept.len();
+    Ok((kept, dropped))
+}
+
 /// The paper's supervised data set: chronological split, normalisation from
 /// the training split, and windows of each split.
 #[derive(Debug, Clone, PartialEq)]
@@ -367,4 +407,31 @@ pub enum WindowError {
         /// Channels in the trace.
         expected: usize,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+
+    #[test]
+    fn no_window_spans_a_gap_and_the_dropped_are_counted() {
+        let schema = crate::Schema::one_dof(crate::Side::Robot);
+        let data: Vec<f64> = (0..30).flat_map(|i| [i as f64, 0.0, 0.0]).collect();
+        let trace = Trace::new(schema, 1000.0, 0, data).unwrap();
+        let spec = WindowSpec::all_channels(3, 3, 2);
+        let (w, dropped) = windows_between_gaps(&trace, 0..30, &spec, None, &[10, 20]).unwrap();
+        let all = windows(&trace, 0..30, &spec, None).unwrap();
+        assert_eq!(all.len(), w.len() + dropped);
+        for k in 0..w.len() {
+            let start = w.target_rows[k] - 3;
+            assert!(
+                [10, 20].iter().all(|&g| g <= start || g >= start + 5),
+                "window at {start} spans a gap"
+            );
+            assert_eq!(w.input(k)[0], start as f64);
+        }
+        // Starts 6..=9 and 16..=19 span a gap: 8 of the 26 windows.
+        assert_eq!(dropped, 8);
+    }
 }

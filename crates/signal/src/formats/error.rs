@@ -155,6 +155,11 @@ pub enum FormatErrorKind {
     },
     /// The paper CSV writer needs the paper's 9-channel schema.
     NotPaperSchema,
+    /// The content matches no trace format this crate reads.
+    UnknownFormat {
+        /// What the first bytes looked like.
+        found: String,
+    },
     /// The schema given is invalid.
     Schema(SchemaError),
     /// The data do not form a valid trace.
@@ -261,6 +266,11 @@ impl fmt::Display for FormatErrorKind {
             K::NotPaperSchema => {
                 f.write_str("the paper CSV layout needs the 9 channels p_x..f_z in order")
             }
+            K::UnknownFormat { found } => write!(
+                f,
+                "not a trace file this reader knows (found {found}; expected MCAP, .npy, .npz, \
+                 or text with a header row)"
+            ),
             K::Schema(e) => write!(f, "{e}"),
             K::Trace(e) => write!(f, "{e}"),
         }

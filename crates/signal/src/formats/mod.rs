@@ -3,6 +3,7 @@
 
 mod client_server;
 mod delimited;
+mod detect;
 mod error;
 mod iotactilesim;
 mod npy;
@@ -11,6 +12,7 @@ mod table;
 pub use client_server::{
     ClientServerOptions, ClockAlignment, read_client_server, write_client_server, write_paper_csv,
 };
+pub use detect::{TraceFormat, detect_format};
 pub use delimited::{DelimitedOptions, TimeUnit, read_delimited, write_delimited};
 pub use error::{FormatError, FormatErrorKind, Location};
 pub use iotactilesim::read_iotactilesim;

@@ -76,6 +76,13 @@ pub enum RecordingError {
         /// The sequence found.
         found: u64,
     },
+    /// No rate was given and the topic has no two consecutive samples with
+    /// increasing time stamps to take it from.
+    #[error("{topic}: no rate given and too few consecutive samples to measure it")]
+    NoRate {
+        /// The topic.
+        topic: &'static str,
+    },
     /// The samples do not form a valid trace.
     #[error(transparent)]
     Trace(#[from] crate::trace::TraceError),

@@ -3,11 +3,13 @@
 
 mod error;
 mod read;
+mod received;
 mod rotate;
 mod writer;
 
 pub use error::RecordingError;
 pub use read::{Recorded, Recording, read_recording};
+pub use received::ReceivedTrace;
 pub use rotate::{RotatingRecorder, RotationPolicy};
 pub use writer::{Recorder, RecorderOptions, RecordingCompression};
 
