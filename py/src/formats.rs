@@ -212,3 +212,12 @@ pub(crate) fn write_client_server(
     py.detach(|| tactile_sim::write_jittered_client_server(p, &client, &server, &options))
         .map_err(errors::sim)
 }
+
+/// The format of the trace file at ``path``, detected from its first bytes:
+/// ``"iotactilesim"``, ``"paper-csv"``, ``"delimited"``, ``"npy"``, ``"npz"`` or ``"mcap"``.
+#[pyfunction]
+pub(crate) fn detect_format(path: PathBuf) -> PyResult<&'static str> {
+    tactile_signal::detect_format(&path)
+        .map(tactile_signal::TraceFormat::name)
+        .map_err(errors::format)
+}

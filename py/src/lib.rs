@@ -61,11 +61,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(formats::read_client_server, m)?)?;
     m.add_function(wrap_pyfunction!(formats::write_paper_csv, m)?)?;
     m.add_function(wrap_pyfunction!(formats::write_client_server, m)?)?;
+    m.add_function(wrap_pyfunction!(formats::detect_format, m)?)?;
     m.add_class::<recording::PyRecording>()?;
     m.add_function(wrap_pyfunction!(recording::read_recording, m)?)?;
     m.add_function(wrap_pyfunction!(windows::chronological_split, m)?)?;
     m.add_class::<windows::PyNormalisation>()?;
     m.add_function(wrap_pyfunction!(windows::windows, m)?)?;
+    m.add_function(wrap_pyfunction!(windows::windows_between_gaps, m)?)?;
     m.add_function(wrap_pyfunction!(windows::supervised, m)?)?;
     m.add_class::<windows::PyChannelStats>()?;
     m.add_function(wrap_pyfunction!(windows::score_forecasts, m)?)?;

@@ -144,6 +144,32 @@ impl PyRecording {
         Ok(PyTrace { inner })
     }
 
+    /// The valid samples of an ``/…/in`` topic as they arrived: sequence order,
+    /// duplicates dropped, invalid samples left out. Returns a dict: ``trace``,
+    /// ``gaps`` (rows whose predecessor is not the previous sample), ``missing``
+    /// (sequence numbers never received), ``duplicates`` and ``rejected``.
+    /// ``rate_hz = None`` measures the rate from the producer's time stamps.
+    #[pyo3(signature = (topic, schema, rate_hz = None))]
+    fn received_trace<'py>(
+        &self,
+        py: Python<'py>,
+        topic: &str,
+        schema: &PySchema,
+        rate_hz: Option<f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let r = self
+            .inner
+            .received_trace(self::topic(topic)?, &schema.inner, rate_hz)
+            .map_err(errors::recording)?;
+        let d = PyDict::new(py);
+        d.set_item("trace", PyTrace { inner: r.trace })?;
+        d.set_item("gaps", r.gaps)?;
+        d.set_item("missing", r.missing)?;
+        d.set_item("duplicates", r.duplicates)?;
+        d.set_item("rejected", r.rejected)?;
+        Ok(d)
+    }
+
     /// ``/events``: a list of ``{"log_time_ns", "publish_time_ns", "value"}``.
     #[getter]
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {

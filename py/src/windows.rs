@@ -152,6 +152,39 @@ pub(crate) fn windows<'py>(
     window_arrays(py, w)
 }
 
+/// ``windows`` with none spanning a gap: ``gaps`` are rows whose predecessor is not
+/// the previous sample (``Recording.received_trace``). Returns ``(inputs, targets,
+/// target_rows, dropped)``, ``dropped`` the windows of the stride grid cut for gaps.
+#[pyfunction]
+#[pyo3(signature = (trace, start, stop, history, horizon, gaps, *, inputs = None, stride = 1, normalisation = None))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn windows_between_gaps<'py>(
+    py: Python<'py>,
+    trace: &PyTrace,
+    start: usize,
+    stop: usize,
+    history: usize,
+    horizon: usize,
+    gaps: Vec<usize>,
+    inputs: Option<Vec<usize>>,
+    stride: usize,
+    normalisation: Option<&PyNormalisation>,
+) -> PyResult<(
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<usize>>,
+    usize,
+)> {
+    let t = &trace.inner;
+    let spec = spec(t.channels(), history, horizon, inputs, stride);
+    let norm = normalisation.map(|n| &n.inner);
+    let (w, dropped) = py
+        .detach(|| tactile_signal::windows_between_gaps(t, start..stop, &spec, norm, &gaps))
+        .map_err(errors::window)?;
+    let (i, tg, rows) = window_arrays(py, w)?;
+    Ok((i, tg, rows, dropped))
+}
+
 /// The paper's protocol in one call: a chronological split, the normalisation fitted on
 /// the training rows, and normalised windows of each split.
 ///

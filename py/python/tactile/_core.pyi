@@ -45,6 +45,7 @@ __all__ = [
     "TracePair",
     "WindowError",
     "chronological_split",
+    "detect_format",
     "evaluate_all",
     "read_client_server",
     "read_delimited",
@@ -57,6 +58,7 @@ __all__ = [
     "supervised",
     "tasks",
     "windows",
+    "windows_between_gaps",
     "write_client_server",
     "write_delimited",
     "write_npy",
@@ -630,6 +632,8 @@ class Recording:
     def samples(self, topic: str) -> dict[str, NDArray[np.generic]]:
         """Columns of the topic's k samples; ``values``/``variance`` shape (k, c)."""
     def trace(self, topic: str, schema: Schema, rate_hz: float = 1000.0) -> Trace: ...
+    def received_trace(self, topic: str, schema: Schema, rate_hz: float | None = None) -> dict[str, object]:
+        """``{"trace", "gaps", "missing", "duplicates", "rejected"}`` of an ``/…/in`` topic."""
     @property
     def events(self) -> list[dict[str, object]]: ...
     @property
@@ -637,6 +641,8 @@ class Recording:
     def __repr__(self) -> str: ...
 
 def read_recording(path: _Path) -> Recording: ...
+def detect_format(path: _Path) -> str:
+    """``"iotactilesim"``, ``"paper-csv"``, ``"delimited"``, ``"npy"``, ``"npz"`` or ``"mcap"``."""
 
 # ---- tactile-signal: windows, split, normalisation, metrics -------------------------
 
@@ -671,6 +677,20 @@ def windows(
     normalisation: Normalisation | None = None,
 ) -> _Windows:
     """``(inputs (k, history, len(inputs)), targets (k, horizon, channels), target_rows (k,))``."""
+
+def windows_between_gaps(
+    trace: Trace,
+    start: int,
+    stop: int,
+    history: int,
+    horizon: int,
+    gaps: Sequence[int],
+    *,
+    inputs: Sequence[int] | None = None,
+    stride: int = 1,
+    normalisation: Normalisation | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.uintp], int]:
+    """``windows`` with none spanning a gap, and the number dropped for gaps."""
 
 def supervised(
     trace: Trace,

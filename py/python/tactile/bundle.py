@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FORMAT_VERSION", "Bundle", "BundleError", "export_bundle", "load_bundle"]
+__all__ = ["FORMAT_VERSION", "Bundle", "BundleError", "export_bundle", "load_bundle", "schema_json"]
 
 FORMAT_VERSION = 1
 ARCHITECTURES = ("fc", "resnet", "lstm")
@@ -87,10 +87,24 @@ def _golden_cases(trained, raw_windows: np.ndarray) -> list[dict]:
             for i in range(len(raw_windows))]
 
 
-def export_bundle(trained, out_dir: str | Path, golden_windows: np.ndarray, schema: dict,
+def schema_json(schema) -> dict:
+    """The serde form of a :class:`tactile._core.Schema` or its TOML (``bundle.json`` -> ``schema``)."""
+    from tactile._core import Schema
+
+    if isinstance(schema, str):
+        schema = Schema.from_toml(schema)
+    return {"side": schema.side,
+            "channels": [{"name": c.name, "kind": c.kind, "axis": c.axis, "unit": c.unit, "limit": c.limit}
+                         for c in schema.channels]}
+
+
+def export_bundle(trained, out_dir: str | Path, golden_windows: np.ndarray,
                   tolerance: float = 1e-4) -> Path:
     """Write the bundle for ``trained`` into ``out_dir`` and validate it by loading it back.
 
+    The bundle carries the side's schema and the sample rate the network was
+    trained at (``trained.schema``, ``trained.rate_hz``): the gateway refuses it
+    for a side with another schema or another sample period.
     ``golden_windows`` are raw (un-normalised) input windows ``[k, W, n_in]``.
     """
     out = Path(out_dir)
@@ -104,7 +118,8 @@ def export_bundle(trained, out_dir: str | Path, golden_windows: np.ndarray, sche
         "format_version": FORMAT_VERSION,
         "architecture": cfg.architecture,
         "side": trained.side,
-        "schema": schema,
+        "schema": schema_json(trained.schema),
+        "sample_rate_hz": float(trained.rate_hz),
         "input_channels": list(trained.input_names),
         "output_channels": list(trained.output_names),
         "window": 1 if cfg.architecture == "lstm" else cfg.window,
@@ -197,6 +212,9 @@ def _check_meta(meta: dict, path: Path) -> None:
         raise BundleError(f"{path}: `side` = {side!r} is not operator or robot")
     schema = _field(meta, "schema", path)
     names = [c["name"] for c in schema.get("channels", [])]
+    rate = _field(meta, "sample_rate_hz", path)
+    if not isinstance(rate, (int, float)) or not rate > 0 or rate != rate or rate == float("inf"):
+        raise BundleError(f"{path}: `sample_rate_hz` = {rate!r} must be a positive, finite rate")
     for key in ("input_channels", "output_channels"):
         chans = _field(meta, key, path)
         if not chans:

@@ -15,6 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from tactile._core import Trace
+from tactile.data import Recording
+
 __all__ = ["main"]
 
 
@@ -22,20 +25,29 @@ class CliError(Exception):
     """A user error: printed as ``tactile: error: ...`` with exit status 2."""
 
 
-def _recording(args):
-    from tactile.data import TASKS, load_recording, simulate
+def _recording(args: argparse.Namespace) -> Recording:
+    from tactile.data import TASKS, TraceFileError, load_recording, simulate
 
     if getattr(args, "trace", None):
         try:
-            return load_recording(args.trace)
+            return load_recording(args.trace, format=args.format, schema=args.schema, rate_hz=args.rate)
         except ValueError as e:
             raise CliError(f"--trace: {e}") from e
     task = getattr(args, "task", None)
     if task:
         if task not in TASKS:
             raise CliError(f"--task {task!r}: expected one of {', '.join(TASKS)}")
-        return simulate(task, args.seconds, args.sim_seed)
+        try:
+            return simulate(task, args.seconds, args.sim_seed, schema=args.schema)
+        except (TraceFileError, ValueError) as e:
+            raise CliError(f"--schema: {e}") from e
     raise CliError("give --trace FILE or --task NAME")
+
+
+def _side(rec: Recording, side: str) -> Trace:
+    if side not in rec.sides:
+        raise CliError(f"--side {side}: the recording has only {', '.join(rec.sides)}")
+    return rec.sides[side]
 
 
 def _channels(arg: str | None, names, option: str) -> list[int]:
@@ -52,12 +64,20 @@ def _channels(arg: str | None, names, option: str) -> list[int]:
     return sorted(set(picked))
 
 
-def _add_source(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("data (one of)")
-    g.add_argument("--trace", help="a trace file: IoTactileSim sDB.txt or a tactile .npz")
-    g.add_argument("--task", help="simulate this task instead (see `tactile simulate --help`)")
-    g.add_argument("--seconds", type=float, default=20.0, help="simulated length in s (default 20)")
-    g.add_argument("--sim-seed", type=int, default=0, help="simulator seed (default 0)")
+def _add_source(p: argparse.ArgumentParser, simulated: bool = True) -> None:
+    from tactile.data import FORMATS, SCHEMAS
+
+    g = p.add_argument_group("data")
+    g.add_argument("--trace", help="a trace file: IoTactileSim sDB.txt, delimited text with a header, "
+                                   ".npy, .npz, a gatewayd MCAP recording, or CLIENT.csv,SERVER.csv")
+    g.add_argument("--format", choices=FORMATS, help="the trace's format (default: detected from its content)")
+    g.add_argument("--schema", help=f"the channels: {', '.join(SCHEMAS)} or a schema TOML file "
+                                    "(default: from the file's header, or its channel count)")
+    g.add_argument("--rate", type=float, help="sample rate in Hz of a file without a time column")
+    if simulated:
+        g.add_argument("--task", help="simulate this task instead (see `tactile simulate --help`)")
+        g.add_argument("--seconds", type=float, default=20.0, help="simulated length in s (default 20)")
+        g.add_argument("--sim-seed", type=int, default=0, help="simulator seed (default 0)")
 
 
 def cmd_simulate(args) -> int:
@@ -93,8 +113,7 @@ def cmd_sfv(args) -> int:
     from tactile.sfv import score_subsets_gp, score_subsets_nn, sfv_result
 
     rec = _recording(args)
-    if args.side not in rec.sides:
-        raise CliError(f"--side {args.side}: the recording has only {', '.join(rec.sides)}")
+    _side(rec, args.side)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -130,16 +149,14 @@ def _selected_from(path: str, side: str, names) -> list[int]:
 def cmd_train(args) -> int:
     import torch
 
-    from tactile.data import CHANNELS
     from tactile.train import TrainConfig, train_gp_nn
 
     rec = _recording(args)
-    if args.side not in rec.sides:
-        raise CliError(f"--side {args.side}: the recording has only {', '.join(rec.sides)}")
+    names = _side(rec, args.side).schema.names
     if args.sfv and args.channels:
         raise CliError("--sfv and --channels are exclusive")
-    inputs = (_selected_from(args.sfv, args.side, CHANNELS) if args.sfv
-              else _channels(args.channels, CHANNELS, "--channels"))
+    inputs = (_selected_from(args.sfv, args.side, names) if args.sfv
+              else _channels(args.channels, names, "--channels"))
     method = args.method
     if method == "gp-sfv" and not (args.sfv or args.channels):
         raise CliError("--method gp-sfv needs --sfv FILE or --channels")
@@ -155,7 +172,7 @@ def cmd_train(args) -> int:
     else:
         # GP+SFV reads every channel's last sample and the selected channels' windows.
         history = inputs if method == "gp-sfv" else None
-        trained = train_gp_nn(rec, args.side, range(len(CHANNELS)) if history else inputs, cfg,
+        trained = train_gp_nn(rec, args.side, range(len(names)) if history else inputs, cfg,
                               history=history)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -171,27 +188,31 @@ def cmd_train(args) -> int:
     return 0
 
 
-def _golden_windows(trained, rec, count: int = 4) -> np.ndarray:
-    from tactile.data import split_chronological
+def _golden_windows(trained, rec: Recording, count: int = 4) -> np.ndarray:
+    """Raw input windows ``[count, W, n_in]`` from the validation split, by the signal crate."""
+    from tactile._core import windows
+    from tactile.data import split_rows
 
-    names = [q.split(".", 1) for q in trained.input_names]
-    cols = []
-    for side, c in names:
-        cols.append(rec.sides[side].values[:, list(rec.sides[side].channels).index(c)])
-    values = np.stack(cols, axis=1)
-    val = split_chronological(values).validation
     w = trained.config.window
-    starts = np.linspace(0, len(val) - w - 1, count).astype(int)
-    return np.stack([val[s : s + w] for s in starts])
+    _, (start, stop), _ = split_rows(len(rec))
+    stride = max(1, (stop - start - w - 1) // count)
+    parts = []
+    for side in dict.fromkeys(q.split(".", 1)[0] for q in trained.input_names):
+        trace = rec.side(side)
+        cols = [trace.schema.names.index(q.split(".", 1)[1]) for q in trained.input_names
+                if q.split(".", 1)[0] == side]
+        x, _, _ = windows(trace, start, stop, w, 1, inputs=cols, stride=stride)
+        parts.append(x[:count])
+    return np.concatenate(parts, axis=2)
 
 
-def _export(trained, rec, out_dir) -> None:
+def _export(trained, rec: Recording, out_dir: str) -> None:
     from tactile.bundle import export_bundle
-    from tactile.data import paper_schema
 
-    path = export_bundle(trained, out_dir, _golden_windows(trained, rec), paper_schema(trained.side))
+    path = export_bundle(trained, out_dir, _golden_windows(trained, rec))
     size = sum(f.stat().st_size for f in Path(path).iterdir())
-    print(f"{path}: bundle written and validated ({size / 1e6:.2f} MB)")
+    print(f"{path}: bundle written and validated ({size / 1e6:.2f} MB; {len(trained.output_names)} channels at "
+          f"{trained.rate_hz:g} Hz)")
 
 
 def cmd_export(args) -> int:
@@ -214,17 +235,33 @@ def cmd_export(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from tactile.evaluate import EvalOptions, evaluate_recording, write_rows
+    from tactile.evaluate import EvalOptions, evaluate_recording, nrmse_table, write_rows
 
     rec = _recording(args)
     opts = EvalOptions(architectures=args.arch.split(","), seeds=args.seeds, epochs=args.epochs,
-                       methods=args.methods.split(",") if args.methods else None)
-    rows, info = evaluate_recording(rec, opts, progress=True)
+                       methods=args.methods.split(",") if args.methods else None,
+                       max_train_windows=args.max_windows, min_keep=args.min_keep)
+    try:
+        rows, info = evaluate_recording(rec, opts, progress=True)
+    except ValueError as e:
+        raise CliError(str(e)) from e
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_rows(rows, out / f"{rec.name}.csv")
     (out / f"{rec.name}.json").write_text(json.dumps(info, indent=2, default=float) + "\n")
-    print(f"wrote {out / (rec.name + '.csv')} ({len(rows)} rows)")
+    table = nrmse_table(rows)
+    (out / f"{rec.name}.md").write_text(table)
+    print(table)
+    print(f"wrote {out / (rec.name + '.csv')} ({len(rows)} rows) and {out / (rec.name + '.md')}")
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    from tactile.inspect import describe, render
+
+    args.trace = args.file
+    doc = describe(_recording(args))
+    print(json.dumps(doc, indent=2) if args.json else render(doc))
     return 0
 
 
@@ -309,8 +346,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--methods", help="comma-separated subset of methods (default all)")
     s.add_argument("--seeds", type=int, default=10)
     s.add_argument("--epochs", type=int, default=40)
+    s.add_argument("--max-windows", type=int, default=12000, help="training windows per model")
+    s.add_argument("--min-keep", type=int, default=6,
+                   help="SFV keeps at least this many channels (capped at the channel count)")
     s.add_argument("--out", required=True)
     s.set_defaults(func=cmd_evaluate)
+
+    s = sub.add_parser("inspect", help="what a trace file holds: schema, rate, duration, gaps, ranges, split")
+    s.add_argument("file")
+    _add_source(s, simulated=False)
+    s.add_argument("--json", action="store_true", help="machine-readable output")
+    s.set_defaults(func=cmd_inspect)
 
     s = sub.add_parser("report", help="tables (Markdown, CSV) and figures for the real trace and seven tasks")
     s.add_argument("--out", required=True)

@@ -1,112 +1,116 @@
-"""Traces, the chronological split, normalisation and training windows.
+"""Recordings: one :class:`tactile._core.Trace` per side, read from any trace file.
 
-A *trace* here is a :class:`SideTrace` per side: ``values`` ``[n, C]`` float64
-sampled at 1 kHz with channel names in schema order (the paper's 9 channels
-``p_x p_y p_z v_x v_y v_z f_x f_y f_z`` by default). A :class:`Recording`
-holds the operator side and, when the source has one, the robot side.
+The data model is the Rust core's: a :class:`Recording` is a name and a
+``Trace`` (schema, rate, samples) per side, plus, for a gatewayd MCAP
+recording, the rows where samples were lost (``gaps``). The chronological
+split, the training normalisation, the windows and the metrics are the
+signal crate's (``tactile._core``); this module only chooses which reader a
+file needs and which schema its columns follow.
 
-The protocol (``paper.md``): chronological split 70 / 15 / 15 % into train,
-validation and test; normalisation statistics from the training split only;
-windows of W past samples predict the next H samples.
+Where a file names its channels (a delimited header, the IoTactileSim log,
+the paper CSV) the schema comes from it; where it does not (``.npy``, MCAP)
+it is ``--schema`` or the one built-in schema with that many channels.
 """
 
 from __future__ import annotations
 
 import hashlib
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
-__all__ = [
-    "CHANNELS",
-    "SIDES",
-    "TASKS",
-    "Normaliser",
-    "Recording",
-    "SideTrace",
-    "Split",
-    "data_digest",
-    "load_recording",
-    "paper_schema",
-    "qualified",
-    "real_trace_path",
-    "simulate",
-    "split_chronological",
-    "windows",
-]
-
-CHANNELS = ("p_x", "p_y", "p_z", "v_x", "v_y", "v_z", "f_x", "f_y", "f_z")
-SIDES = ("operator", "robot")
-TASKS = (
-    "drag-max-stiffness-y",
-    "horizontal-movement-fast",
-    "horizontal-movement-slow",
-    "tap-and-hold-max-stiffness-z-fast",
-    "tap-and-hold-max-stiffness-z-slow",
-    "tapping-max-stiffness-y-z",
-    "tapping-max-stiffness-z",
+from tactile._core import (
+    Schema,
+    TactileError,
+    Trace,
+    chronological_split,
+    detect_format,
+    read_client_server,
+    read_delimited,
+    read_iotactilesim,
+    read_npy,
+    read_recording,
+    simulate as _simulate,
+    tasks,
 )
 
-_TITLES = {
-    "drag-max-stiffness-y": "Drag Max Stiffness Y",
-    "horizontal-movement-fast": "Horizontal Movement Fast",
-    "horizontal-movement-slow": "Horizontal Movement Slow",
-    "tap-and-hold-max-stiffness-z-fast": "Tap and Hold Max Stiffness Z Fast",
-    "tap-and-hold-max-stiffness-z-slow": "Tap and Hold Max Stiffness Z Slow",
-    "tapping-max-stiffness-y-z": "Tapping Max Stiffness Y-Z",
-    "tapping-max-stiffness-z": "Tapping Max Stiffness Z",
-}
+__all__ = [
+    "FORMATS",
+    "SCHEMAS",
+    "SIDES",
+    "TASKS",
+    "Recording",
+    "TraceFileError",
+    "data_digest",
+    "load_recording",
+    "real_trace_path",
+    "resolve_schema",
+    "save_recording",
+    "simulate",
+    "split_rows",
+    "view",
+]
 
-_KIND = {"p": ("position", "m", 10.0), "v": ("velocity", "m/s", 100.0), "f": ("force", "N", 100.0)}
-
-
-def paper_schema(side: str) -> dict:
-    """The serde form of ``tactile_signal::Schema::paper_default(side)``."""
-    if side not in SIDES:
-        raise ValueError(f"unknown side {side!r}; expected one of {SIDES}")
-    channels = []
-    for name in CHANNELS:
-        kind, unit, limit = _KIND[name[0]]
-        channels.append({"name": name, "kind": kind, "axis": name[2:], "unit": unit, "limit": limit})
-    return {"side": side, "channels": channels}
-
-
-def qualified(side: str, channels) -> list[str]:
-    """``"operator.p_x"`` style names."""
-    return [f"{side}.{c}" for c in channels]
-
-
-@dataclass
-class SideTrace:
-    """One side's samples: ``values[n, C]`` (float64) at ``rate_hz``."""
-
-    side: str
-    channels: tuple[str, ...]
-    values: np.ndarray
-    rate_hz: float = 1000.0
-
-    def __post_init__(self) -> None:
-        self.values = np.ascontiguousarray(self.values, dtype=np.float64)
-        if self.values.ndim != 2 or self.values.shape[1] != len(self.channels):
-            raise ValueError(
-                f"{self.side} trace has shape {self.values.shape} for {len(self.channels)} channels"
-            )
-        if not np.isfinite(self.values).all():
-            row = int(np.argwhere(~np.isfinite(self.values))[0, 0])
-            raise ValueError(f"{self.side} trace has a non-finite value at row {row}")
+Side = Literal["operator", "robot"]
+SIDES: tuple[Side, ...] = ("operator", "robot")
+TASKS: tuple[str, ...] = tuple(tasks())
+FORMATS = ("iotactilesim", "paper-csv", "delimited", "npy", "npz", "mcap")
+SCHEMAS = ("paper-default", "one-dof", "six-dof")
+_BUILT_IN = {"paper-default": Schema.paper_default, "one-dof": Schema.one_dof, "six-dof": Schema.six_dof}
+# Header names of a time column and the unit each implies.
+_TIME_COLUMNS = {"time": "s", "t": "s", "time_s": "s", "time_ms": "ms", "time_us": "us",
+                 "time_ns": "ns", "timestamp_ns": "ns", "stamp_ns": "ns"}
 
 
-@dataclass
+class TraceFileError(ValueError):
+    """A trace file cannot be read as asked: names the file, the record and what was expected."""
+
+
+@dataclass(frozen=True)
 class Recording:
-    """A named recording: the operator side and, where the source has it, the robot side."""
+    """A named recording: the operator side and/or the robot side, each a ``Trace``.
+
+    ``gaps[side]`` are the rows whose predecessor is not the previous sample
+    (lost samples of a gatewayd recording); windows never span them.
+    ``dropped`` counts, per side, the samples the reader left out (lost,
+    duplicated or rejected), for ``tactile inspect``.
+    """
 
     name: str
-    sides: dict[str, SideTrace]
+    sides: dict[str, Trace]
+    gaps: dict[str, list[int]] = field(default_factory=dict)
+    lost: dict[str, dict[str, int]] = field(default_factory=dict)
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.sides:
+            raise ValueError(f"recording {self.name!r} has no side")
+        rates = {t.rate_hz for t in self.sides.values()}
+        if len(rates) > 1:
+            raise ValueError(f"recording {self.name!r}: the sides have different rates {sorted(rates)}")
 
     def __len__(self) -> int:
-        return min(len(t.values) for t in self.sides.values())
+        return min(len(t) for t in self.sides.values())
+
+    @property
+    def rate_hz(self) -> float:
+        return next(iter(self.sides.values())).rate_hz
+
+    def side(self, side: str) -> Trace:
+        """The trace of ``side``; a clear error when the recording lacks it."""
+        if side not in self.sides:
+            raise ValueError(f"recording {self.name!r} has no {side} side (has {', '.join(self.sides)})")
+        return self.sides[side]
+
+    def gaps_of(self, side: str) -> list[int]:
+        return self.gaps.get(side, [])
+
+
+def split_rows(rows: int) -> tuple[tuple[int, int], tuple[int, int], tuple[int, int]]:
+    """The protocol's 70 / 15 / 15 % chronological split (the signal crate's)."""
+    return chronological_split(rows)
 
 
 def real_trace_path() -> Path:
@@ -114,107 +118,154 @@ def real_trace_path() -> Path:
     return Path(__file__).resolve().parents[3].parent / "shared" / "data" / "iotactilesim" / "sDB.txt"
 
 
-def _load_sdb(path: Path) -> Recording:
-    """IoTactileSim ``sDB.txt``: ``time SF_x SF_y SF_z MV_x MV_y MV_z MP_x MP_y MP_z``."""
-    from tactile import native
-
-    if native._has("read_iotactilesim"):
-        try:
-            trace = native._core.read_iotactilesim(path)
-        except native._core.TactileError as e:
-            raise ValueError(f"{path}: {e}") from e
-        return Recording(path.stem, {"operator": SideTrace("operator", CHANNELS, trace.data)})
+def resolve_schema(spec: str | Schema | None, side: str) -> Schema | None:
+    """``paper-default``, ``one-dof``, ``six-dof`` or a schema TOML file, for ``side``."""
+    if spec is None or isinstance(spec, Schema):
+        return spec
+    if spec in _BUILT_IN:
+        return _BUILT_IN[spec](side)
+    path = Path(spec)
+    if not path.is_file():
+        raise TraceFileError(f"--schema {spec!r}: expected one of {', '.join(SCHEMAS)} or a schema TOML file")
     try:
-        with open(path, encoding="utf-8") as f:
-            header = f.readline().split()
-            table = np.loadtxt(f, dtype=np.float64)
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read: {e.strerror}") from e
-    except ValueError as e:
-        raise ValueError(f"{path}: not a numeric tab-separated table: {e}") from e
-    want = ["MP_x", "MP_y", "MP_z", "MV_x", "MV_y", "MV_z", "SF_x", "SF_y", "SF_z"]
-    missing = [c for c in want if c not in header]
-    if missing:
-        raise ValueError(f"{path}: header lacks columns {missing} (header: {header})")
-    cols = [header.index(c) for c in want]
-    side = SideTrace("operator", CHANNELS, table[:, cols])
-    return Recording(path.stem, {"operator": side})
+        schema = Schema.from_toml_path(path)
+    except TactileError as e:
+        raise TraceFileError(f"--schema {spec}: {e}") from e
+    if schema.side != side:
+        raise TraceFileError(f"--schema {spec}: the schema is for the {schema.side} side, not {side}")
+    return schema
 
 
-def load_recording(path: str | Path) -> Recording:
-    """Load a trace file: IoTactileSim ``.txt``, an ``.npz`` written by ``tactile simulate``/``import``."""
-    path = Path(path)
-    if not path.exists():
-        raise ValueError(f"{path}: no such file")
-    if path.suffix == ".npz":
-        try:
-            z = np.load(path)
-        except (OSError, ValueError) as e:
-            raise ValueError(f"{path}: not a tactile .npz recording: {e}") from e
-        sides = {s: SideTrace(s, CHANNELS, z[s]) for s in SIDES if s in z.files}
-        if not sides:
-            raise ValueError(f"{path}: holds neither an 'operator' nor a 'robot' array")
-        return Recording(path.stem, sides)
-    return _load_sdb(path)
+def _schema_by_count(channels: int, side: str, path: Path) -> Schema:
+    fits = [name for name, make in _BUILT_IN.items() if len(make(side)) == channels]
+    if len(fits) != 1:
+        raise TraceFileError(f"{path}: {channels} channels and no --schema; give --schema "
+                             f"({', '.join(SCHEMAS)} or a TOML file)")
+    return _BUILT_IN[fits[0]](side)
+
+
+def _header(path: Path) -> list[str]:
+    with open(path, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            if line.strip():
+                return [c.strip() for c in line.replace(";", ",").replace("\t", ",").split(",")]
+    return []
+
+
+def _delimited_schema(header: list[str], side: str, path: Path) -> Schema:
+    """The built-in schema whose channels (bare or ``side.``-qualified) the header holds."""
+    names = {h.lower() for h in header}
+    for make in _BUILT_IN.values():
+        schema = make(side)
+        if all(n.lower() in names or q.lower() in names for n, q in zip(schema.names, schema.qualified_names)):
+            return schema
+    raise TraceFileError(f"{path}: line 1: the header {header} holds no built-in schema's channels "
+                         f"for the {side} side; give --schema FILE.toml")
+
+
+def _read_side(path: Path, fmt: str, side: str, schema: Schema | None, rate_hz: float | None):
+    """One side of ``path``: ``(trace, gaps, lost)``."""
+    if fmt == "iotactilesim":
+        if side != "operator":
+            raise TraceFileError(f"{path}: an IoTactileSim log holds the operator side only")
+        return read_iotactilesim(path), [], {}
+    if fmt == "delimited":
+        header = _header(path)
+        schema = schema or _delimited_schema(header, side, path)
+        time = next((h for h in header if h.lower() in _TIME_COLUMNS), None)
+        if time is None and rate_hz is None:
+            raise TraceFileError(f"{path}: line 1: no time column ({', '.join(_TIME_COLUMNS)}) in the "
+                                 f"header {header}; give --rate HZ")
+        if time is not None:
+            return read_delimited(path, schema, time_column=time, time_unit=_TIME_COLUMNS[time.lower()]), [], {}
+        return read_delimited(path, schema, rate_hz=rate_hz), [], {}
+    if fmt == "npy":
+        data = np.load(path, mmap_mode="r")
+        schema = schema or _schema_by_count(data.shape[1] if data.ndim == 2 else 1, side, path)
+        return read_npy(path, schema, rate_hz=rate_hz or 1000.0), [], {}
+    if fmt == "mcap":
+        rec = read_recording(path)
+        topic = f"/{side}/in"
+        if rec.count(topic) == 0:
+            raise TraceFileError(f"{path}: topic {topic} has no samples")
+        if schema is None:
+            width = rec.samples(topic)["values"].shape[1]
+            schema = _schema_by_count(width, side, path)
+        got = rec.received_trace(topic, schema, rate_hz)
+        lost = {k: int(got[k]) for k in ("missing", "duplicates", "rejected")}  # type: ignore[call-overload]
+        return got["trace"], list(got["gaps"]), lost  # type: ignore[call-overload]
+    raise TraceFileError(f"{path}: format {fmt!r} has no single-file reader here")
+
+
+def load_recording(path: str | Path, *, format: str | None = None, schema: str | Schema | None = None,
+                   rate_hz: float | None = None, side: Side | None = None) -> Recording:
+    """Read a trace file of any supported format (detected from its content unless ``format``).
+
+    ``side`` picks one side of a two-sided file (MCAP, ``.npz``); by default
+    every side the file has is read. A Client/Server pair is given as
+    ``CLIENT,SERVER``. Errors are :class:`TraceFileError` (a ``ValueError``)
+    naming the file, the line or record, and what was expected.
+    """
+    text = str(path)
+    try:
+        if "," in text and not Path(text).exists():
+            client, server = (Path(p) for p in text.split(",", 1))
+            pair = read_client_server(client, server, rate_hz=rate_hz or 1000.0)
+            sides = {"operator": pair.operator, "robot": pair.robot}
+            return Recording(client.stem, {s: t for s, t in sides.items() if side in (None, s)}, source=text)
+        p = Path(text)
+        if not p.is_file():
+            raise TraceFileError(f"{p}: no such file")
+        fmt = format or detect_format(p)
+        if fmt not in FORMATS:
+            raise TraceFileError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
+        if fmt == "paper-csv":
+            raise TraceFileError(f"{p}: one file of a Client/Server pair; give --trace CLIENT.csv,SERVER.csv")
+        if fmt == "npz":
+            return _load_npz(p, schema, side)
+        wanted: tuple[str, ...] = (side,) if side else (("operator", "robot") if fmt == "mcap" else ("operator",))
+        sides, gaps, lost = {}, {}, {}
+        for s in wanted:
+            if fmt == "mcap" and side is None and read_recording(p).count(f"/{s}/in") == 0:
+                continue
+            trace, g, dropped = _read_side(p, fmt, s, resolve_schema(schema, s), rate_hz)
+            sides[s], gaps[s], lost[s] = trace, g, dropped
+        return Recording(p.stem, sides, gaps, lost, source=fmt)
+    except TactileError as e:
+        raise TraceFileError(str(e)) from e
+    except (OSError, ValueError) as e:
+        if isinstance(e, TraceFileError):
+            raise
+        raise TraceFileError(f"{path}: {e}") from e
+
+
+def _load_npz(path: Path, schema: str | Schema | None, side: Side | None) -> Recording:
+    """Our own ``.npz`` (``tactile simulate``/``import``): per side an array, its schema TOML and the rate."""
+    with np.load(path) as z:
+        present = [s for s in SIDES if s in z.files and side in (None, s)]
+        if not present:
+            raise TraceFileError(f"{path}: holds no {side or 'operator or robot'} array (has {z.files})")
+        rate = float(z["rate_hz"]) if "rate_hz" in z.files else 1000.0
+        sides = {}
+        for s in present:
+            data = z[s]
+            given = resolve_schema(schema, s)
+            stored = Schema.from_toml(str(z[f"{s}_schema"])) if f"{s}_schema" in z.files else None
+            if stored is not None:
+                trace = Trace(stored, data, rate)
+                sides[s] = trace if given is None or given == stored else view(trace, given)
+            else:
+                sides[s] = Trace(given or _schema_by_count(data.shape[1], s, path), data, rate)
+    return Recording(path.stem, sides, source="npz")
 
 
 def save_recording(rec: Recording, path: str | Path) -> None:
-    """Write ``rec`` as an ``.npz`` with one ``[n, 9]`` array per side."""
-    np.savez_compressed(Path(path), **{s: t.values for s, t in rec.sides.items()})
-
-
-@dataclass
-class Split:
-    """Chronological train / validation / test rows of one array."""
-
-    train: np.ndarray
-    validation: np.ndarray
-    test: np.ndarray
-
-
-def split_chronological(values: np.ndarray, train: float = 0.70, validation: float = 0.15) -> Split:
-    """The protocol's 70 / 15 / 15 % split, in time order (no shuffling)."""
-    n = len(values)
-    a = int(round(n * train))
-    b = int(round(n * (train + validation)))
-    return Split(values[:a], values[a:b], values[b:])
-
-
-@dataclass
-class Normaliser:
-    """Per-channel mean and standard deviation from the training split."""
-
-    mean: np.ndarray
-    std: np.ndarray
-
-    @classmethod
-    def fit(cls, train: np.ndarray) -> Normaliser:
-        mean = train.mean(0)
-        std = train.std(0)
-        # A channel constant on the training split (e.g. zero force) keeps unit scale.
-        std = np.where(std > 1e-9 * np.maximum(1.0, np.abs(mean)), std, 1.0)
-        return cls(mean, std)
-
-    def apply(self, x: np.ndarray) -> np.ndarray:
-        return (x - self.mean) / self.std
-
-    def invert(self, z: np.ndarray) -> np.ndarray:
-        return z * self.std + self.mean
-
-
-def windows(values: np.ndarray, window: int, horizon: int, stride: int = 1):
-    """All ``(input [k, W, C], target [k, H, C])`` pairs of a ``[n, C]`` array.
-
-    Window ``i`` covers rows ``i*stride .. i*stride + W`` and its target the
-    next ``H`` rows. Zero-copy views where the stride allows.
-    """
-    n = len(values)
-    count = (n - window - horizon) // stride + 1
-    if count < 1:
-        raise ValueError(f"{n} rows are too few for window {window} + horizon {horizon}")
-    view = np.lib.stride_tricks.sliding_window_view(values, window + horizon, axis=0)
-    view = view[: count * stride : stride].transpose(0, 2, 1)
-    return view[:, :window], view[:, window:]
+    """Write ``rec`` as an ``.npz``: per side its array and schema TOML, and the rate."""
+    arrays: dict[str, np.ndarray] = {"rate_hz": np.array(rec.rate_hz)}
+    for s, t in rec.sides.items():
+        arrays[s] = t.data
+        arrays[f"{s}_schema"] = np.array(t.schema.to_toml())
+    np.savez_compressed(Path(path), **arrays)  # type: ignore[arg-type]
 
 
 def data_digest(values: np.ndarray) -> str:
@@ -222,99 +273,27 @@ def data_digest(values: np.ndarray) -> str:
     return "sha256:" + hashlib.sha256(np.ascontiguousarray(values, dtype="<f8").tobytes()).hexdigest()
 
 
-def simulate(task: str, seconds: float = 20.0, seed: int = 0) -> Recording:
-    """Simulate one of the seven tasks at 1 kHz, operator and robot sides.
+def simulate(task: str, seconds: float = 20.0, seed: int = 0, schema: str | None = None) -> Recording:
+    """Simulate one of the seven tasks (the Rust simulator), both sides.
 
-    Uses the Rust simulator of crates/signal when the extension exports it,
-    otherwise the interim model below (a smooth human trajectory, a robot
-    tracking it through 5 ms of delay with a PD loop, a stiff virtual wall
-    rendering contact force on both sides).
+    ``schema`` (``one-dof``, ``six-dof``, a TOML file) takes the view of each
+    side that schema names: its channels must be among the simulator's
+    (``one-dof`` is x position, velocity and force).
     """
     if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
-    if seconds <= 0.1:
-        raise ValueError(f"seconds must be > 0.1, got {seconds}")
-    from tactile import native
-
-    if native._has("simulate"):
-        sim = native._core.simulate(_TITLES[task], seconds, seed)
-        return Recording(task, {"operator": SideTrace("operator", CHANNELS, sim.operator.data),
-                                "robot": SideTrace("robot", CHANNELS, sim.robot.data)})
-    return _interim_simulate(task, seconds, seed)
+        raise ValueError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
+    sim = _simulate(task, seconds, seed)
+    sides = {"operator": sim.operator, "robot": sim.robot}
+    if schema is not None:
+        sides = {s: view(t, resolve_schema(schema, s)) for s, t in sides.items()}  # type: ignore[arg-type]
+    return Recording(task, sides, source="simulator")
 
 
-def _smooth_noise(rng, n: int, dt: float, bandwidth_hz: float, scale: float) -> np.ndarray:
-    """Band-limited noise: white noise through a 2nd-order low-pass, unit-ish std times scale."""
-    a = math.exp(-2.0 * math.pi * bandwidth_hz * dt)
-    w = rng.normal(size=n)
-    out = np.empty(n)
-    s1 = s2 = 0.0
-    for i in range(n):
-        s1 = a * s1 + (1 - a) * w[i]
-        s2 = a * s2 + (1 - a) * s1
-        out[i] = s2
-    sd = out.std() or 1.0
-    return scale * out / sd
-
-
-def _interim_simulate(task: str, seconds: float, seed: int) -> Recording:
-    rng = np.random.default_rng([seed, TASKS.index(task)])
-    dt = 1e-3
-    n = int(round(seconds / dt))
-    t = np.arange(n) * dt
-    fast = task.endswith("fast") or task.startswith("tapping")
-    rate = 1.6 if fast else 0.5
-    rate *= 1.0 + 0.1 * rng.standard_normal()
-    # Operator hand trajectory (metres): slow drift plus a task pattern.
-    ref = np.stack([_smooth_noise(rng, n, dt, 0.3, 0.01) for _ in range(3)], axis=1)
-    wall = {"y": None, "z": None}
-    phase = 2 * math.pi * rate * t + rng.uniform(0, 2 * math.pi)
-    if task.startswith("horizontal-movement"):
-        ref[:, 0] += 0.05 * np.sin(phase)
-        ref[:, 1] += 0.01 * np.sin(0.5 * phase)
-    elif task == "drag-max-stiffness-y":
-        wall["y"] = 0.0
-        ref[:, 0] += 0.04 * np.sin(phase)
-        ref[:, 1] = -0.004 + 0.002 * np.sin(0.7 * phase) + 0.3 * ref[:, 1]
-    elif task.startswith("tap-and-hold"):
-        wall["z"] = 0.0
-        # Press (below the wall), hold, release: a smoothed square wave.
-        press = np.tanh(4.0 * np.sin(phase))
-        ref[:, 2] = 0.01 - 0.014 * (press + 1) / 2 + 0.3 * ref[:, 2]
-    elif task == "tapping-max-stiffness-z":
-        wall["z"] = 0.0
-        ref[:, 2] = 0.006 - 0.009 * np.maximum(np.sin(phase), 0.0) ** 2 + 0.2 * ref[:, 2]
-    else:  # tapping-max-stiffness-y-z
-        wall["y"] = wall["z"] = 0.0
-        ref[:, 1] = 0.006 - 0.009 * np.maximum(np.sin(phase), 0.0) ** 2 + 0.2 * ref[:, 1]
-        ref[:, 2] = 0.006 - 0.009 * np.maximum(np.sin(phase + math.pi), 0.0) ** 2 + 0.2 * ref[:, 2]
-    stiffness, damping = 2000.0, 5.0  # N/m, N s/m: a "max stiffness" rendered wall
-    delay = 5  # samples of network delay operator -> robot and back
-    kp, kd, mass = 400.0, 40.0, 0.2
-    rob_p = np.zeros((n, 3))
-    rob_v = np.zeros((n, 3))
-    rob_f = np.zeros((n, 3))
-    p = ref[0].copy()
-    v = np.zeros(3)
-    for i in range(n):
-        target = ref[max(i - delay, 0)]
-        contact = np.zeros(3)
-        for axis, key in ((1, "y"), (2, "z")):
-            if wall[key] is not None and p[axis] < wall[key]:
-                contact[axis] = -stiffness * (p[axis] - wall[key]) - damping * v[axis]
-                contact[axis] = max(contact[axis], 0.0)
-        acc = (kp * (target - p) - kd * v + contact) / mass
-        v = v + dt * acc
-        p = p + dt * v
-        rob_p[i], rob_v[i], rob_f[i] = p, v, contact
-    op_p = ref
-    op_v = np.gradient(op_p, dt, axis=0)
-    # The operator feels the robot's contact force after the return delay.
-    op_f = np.vstack([np.zeros((delay, 3)), rob_f[:-delay]])
-    op_f = op_f + rng.normal(0, 0.02, size=op_f.shape)
-    rob_f = rob_f + rng.normal(0, 0.02, size=rob_f.shape)
-    op_p = np.round(op_p + rng.normal(0, 2e-6, size=op_p.shape), 6)
-    op = np.hstack([op_p, op_v, op_f])
-    rb = np.hstack([rob_p, rob_v, rob_f])
-    return Recording(task, {"operator": SideTrace("operator", CHANNELS, op),
-                            "robot": SideTrace("robot", CHANNELS, rb)})
+def view(trace: Trace, schema: Schema) -> Trace:
+    """The columns of ``trace`` that ``schema`` names, as a trace of that schema."""
+    have = trace.schema.names
+    missing = [n for n in schema.names if n not in have]
+    if missing:
+        raise ValueError(f"schema channels {missing} are not in the trace (it has {have})")
+    cols = [have.index(n) for n in schema.names]
+    return Trace(schema, np.ascontiguousarray(trace.data[:, cols]), trace.rate_hz, trace.t0_ns)

@@ -34,9 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile.data import Normaliser, Recording, split_chronological
+from tactile._core import ChannelStats, Normalisation, score_forecasts, windows_between_gaps
+from tactile.data import Recording, split_rows
 
-__all__ = ["METHODS", "EvalOptions", "channel_metrics", "channel_scales", "evaluate_recording", "read_rows", "write_rows"]
+__all__ = ["METHODS", "EvalOptions", "channel_metrics", "evaluate_recording", "nrmse_table", "read_rows",
+           "write_rows"]
 
 METHODS = ("zoh", "linear", "gp", "lefo", "lefo-sfv", "gp-nn", "gp-sfv")
 NN_METHODS = ("lefo", "lefo-sfv", "gp-nn", "gp-sfv")
@@ -44,24 +46,22 @@ FIELDS = ("trace", "side", "method", "arch", "seed", "channel", "horizon",
           "acc_rel", "acc_range", "rmse", "nrmse", "nlpd", "cov95", "n")
 
 
-def channel_metrics(y: np.ndarray, y_hat: np.ndarray, var: np.ndarray | None, rng99: np.ndarray,
-                    std: np.ndarray) -> dict[str, np.ndarray]:
-    """Metrics ``[H, C]`` for real ``y`` and predictions ``y_hat`` ``[k, H, C]`` (raw units)."""
-    err = y_hat - y
-    out = {
-        "acc_rel": (np.abs(err) / (np.abs(y) + 1e-8) < 0.1).mean(0),
-        # NaN where the channel's training range is empty (see channel_scales).
-        "acc_range": np.where(np.isnan(rng99), np.nan, (np.abs(err) <= 0.1 * rng99).mean(0)),
-        "rmse": np.sqrt((err**2).mean(0)),
-    }
-    out["nrmse"] = out["rmse"] / std
-    if var is not None:
-        v = np.maximum(var, 1e-300)
-        out["nlpd"] = (0.5 * np.log(2 * math.pi * v) + err**2 / (2 * v)).mean(0)
-        out["cov95"] = (np.abs(err) <= 1.96 * np.sqrt(v)).mean(0)
-    else:
-        out["nlpd"] = np.full(err.shape[1:], np.nan)
-        out["cov95"] = np.full(err.shape[1:], np.nan)
+def channel_metrics(y: np.ndarray, y_hat: np.ndarray, var: np.ndarray | None,
+                    stats: ChannelStats) -> dict[str, np.ndarray]:
+    """Metrics ``[H, C]`` of predictions ``y_hat`` ``[k, H, C]`` of ``y`` (raw units), by the
+    signal crate (``tactile._core.score_forecasts``, the gateway's own metrics).
+
+    A channel constant on the training split (force in a free-air task) has no
+    std: its NRMSE is NaN (undefined, left out of averages over channels)
+    rather than infinite. RMSE still reports it.
+    """
+    report = score_forecasts(y, y_hat, stats, var)
+    grid = report["per_step_channel"]
+    def pick(key: str) -> np.ndarray:
+        return np.array([[np.nan if m[key] is None else m[key] for m in row] for row in grid], dtype=np.float64)
+    out = {k: pick(k) for k in ("acc_rel", "acc_range", "rmse", "nrmse", "nlpd")}
+    out["cov95"] = pick("coverage_95")
+    out["nrmse"][~np.isfinite(out["nrmse"])] = np.nan
     return out
 
 
@@ -89,47 +89,29 @@ class EvalOptions:
 
 @dataclass
 class _Stream:
-    """One side's evaluation stream: validation + test rows, origins in the test part."""
+    """One side's evaluation windows: the test split at stride H, inputs normalised."""
 
-    raw: np.ndarray
-    norm: np.ndarray
-    origins: np.ndarray
-    normaliser: Normaliser
-    rng99: np.ndarray
-    std: np.ndarray
-
-
-def channel_scales(train: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(P99 - P1, std)`` per channel of the training split ``[n, C]``, the scales of
-    ``acc_range`` and NRMSE.
-
-    A channel constant on the training split (force in a free-air task) has no
-    range and no std: both are NaN there, so its acc_range and NRMSE are
-    undefined (and left out of averages over channels) instead of a zero
-    tolerance that fails every prediction but an exact hold. RMSE still
-    reports it.
-    """
-    p99, p1 = np.percentile(train, 99, axis=0), np.percentile(train, 1, axis=0)
-    std = train.std(0)
-    return np.where(p99 - p1 > 0, p99 - p1, np.nan), np.where(std > 0, std, np.nan)
+    x: np.ndarray  # [k, W, C] normalised inputs
+    truth: np.ndarray  # [k, H, C] raw targets
+    start: int  # first row of the test split
+    stop: int
+    normaliser: Normalisation
+    stats: ChannelStats
+    norm: np.ndarray  # the whole side normalised, for the online GP's history
+    origins: np.ndarray  # row of each window's first target
 
 
-def _stream(values: np.ndarray, window: int, horizon: int, norm: Normaliser | None = None) -> _Stream:
-    sp = split_chronological(values)
-    normaliser = norm or Normaliser.fit(sp.train)
-    raw = np.concatenate([sp.validation, sp.test])
-    start = len(sp.validation)
-    origins = np.arange(start + window, len(raw) - horizon + 1, horizon)
-    rng99, std = channel_scales(sp.train)
-    return _Stream(raw, normaliser.apply(raw), origins, normaliser, rng99, std)
-
-
-def _truth(s: _Stream, horizon: int) -> np.ndarray:
-    return np.stack([s.raw[t : t + horizon] for t in s.origins])
-
-
-def _windows_at(norm: np.ndarray, origins: np.ndarray, window: int, cols) -> np.ndarray:
-    return np.stack([norm[t - window : t][:, cols] for t in origins])
+def _stream(rec: Recording, side: str, window: int, horizon: int) -> _Stream:
+    trace = rec.side(side)
+    train, _, (start, stop) = split_rows(len(trace))
+    normaliser = Normalisation.fit(trace, *train)
+    gaps = rec.gaps_of(side)
+    x, _, rows, _ = windows_between_gaps(trace, start, stop, window, horizon, gaps, stride=horizon,
+                                         normalisation=normaliser)
+    _, truth, _, _ = windows_between_gaps(trace, start, stop, window, horizon, gaps, stride=horizon)
+    norm = (trace.data - normaliser.mean) / normaliser.std
+    return _Stream(x, truth, start, stop, normaliser, ChannelStats.from_trace(trace, *train), norm,
+                   np.asarray(rows, dtype=np.int64))
 
 
 def _rows(trace, side, method, arch, seed, channels, m, n) -> list[dict]:
@@ -168,18 +150,18 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
     for side, trace in rec.sides.items():
         side_info: dict = {"train_seconds": {}}
         info["sides"][side] = side_info
-        s = _stream(trace.values, w, hz)
-        y = _truth(s, hz)
-        chans = list(trace.channels)
+        s = _stream(rec, side, w, hz)
+        y = s.truth
+        chans = list(trace.schema.names)
         all_cols = list(range(len(chans)))
 
         def emit(method, arch, seed, mean_n, var_n):
-            mean = s.normaliser.invert(mean_n)
+            mean = mean_n * s.normaliser.std + s.normaliser.mean
             var = None if var_n is None else var_n * s.normaliser.std**2
             rows.extend(_rows(rec.name, side, method, arch, seed, chans,
-                              channel_metrics(y, mean, var, s.rng99, s.std), len(y)))
+                              channel_metrics(y, mean, var, s.stats), len(y)))
 
-        x_all = _windows_at(s.norm, s.origins, w, all_cols)
+        x_all = s.x
         if "zoh" in methods:
             emit("zoh", "-", 0, np.repeat(x_all[:, -1:, :], hz, 1), None)
         if "linear" in methods:
@@ -223,15 +205,14 @@ def _train_and_predict(rec, side, method, cfg, selected, s: _Stream, window: int
     from tactile.train import predict_normalised, train_gp_nn
 
     if method in ("gp-nn", "gp-sfv"):
-        inputs = list(range(len(rec.sides[side].channels)))
+        inputs = list(range(len(rec.side(side).schema)))
         trained = train_gp_nn(rec, side, inputs, cfg, history=selected if method == "gp-sfv" else None)
-        x = _windows_at(s.norm, s.origins, window, inputs)
-        mean, var = predict_normalised(trained.model, x)
+        mean, var = predict_normalised(trained.model, s.x)
         return mean, var, trained.train_seconds + trained.oracle_seconds
     from tactile.lefo import lefo_windows, train_lefo
 
     trained = train_lefo(rec, side, cfg, own_inputs=selected if method == "lefo-sfv" else None)
-    x = lefo_windows(rec, trained, s.origins, window)
+    x = lefo_windows(rec, trained, s.start, s.stop, window, cfg.horizon)
     mean, var = predict_normalised(trained.model, x)
     return mean, var, trained.train_seconds
 
@@ -252,3 +233,25 @@ def read_rows(path: Path) -> list[dict]:
         for k in ("seed", "horizon", "n"):
             r[k] = int(r[k])
     return rows
+
+
+def nrmse_table(rows: list[dict]) -> str:
+    """Markdown: per side and method (architecture), NRMSE per channel and its mean over
+    channels, each averaged over horizons and seeds (the protocol's table)."""
+    out = []
+    for side in dict.fromkeys(r["side"] for r in rows):
+        mine = [r for r in rows if r["side"] == side]
+        chans = list(dict.fromkeys(r["channel"] for r in mine))
+        out.append(f"{side} side ({len(chans)} channels; NRMSE, horizons 1..{max(r['horizon'] for r in mine)})\n")
+        out.append("| method | " + " | ".join(chans) + " | mean |")
+        out.append("|---" * (len(chans) + 2) + "|")
+        for key in dict.fromkeys((r["method"], r["arch"]) for r in mine):
+            cells = []
+            for c in chans:
+                v = [r["nrmse"] for r in mine if (r["method"], r["arch"]) == key and r["channel"] == c]
+                cells.append(float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"))
+            name = key[0] if key[1] == "-" else f"{key[0]} ({key[1]})"
+            mean = float(np.nanmean(cells)) if np.isfinite(cells).any() else float("nan")
+            out.append(f"| {name} | " + " | ".join(f"{v:.3f}" for v in cells) + f" | {mean:.3f} |")
+        out.append("")
+    return "\n".join(out)

@@ -34,7 +34,8 @@ import time
 import numpy as np
 
 from tactile.oracle import WindowGp
-from tactile.data import Normaliser, Recording, data_digest, qualified, split_chronological, windows
+from tactile._core import Normalisation, windows
+from tactile.data import Recording, data_digest, split_rows
 
 __all__ = ["KSG_K", "ksg_mi", "lefo_windows", "soft_ksg_mi", "train_lefo"]
 
@@ -88,32 +89,40 @@ def _inputs(rec: Recording, side: str, inputs_by_side: dict | None):
     order = [side] + [s for s in rec.sides if s != side]
     picked = []
     for s in order:
-        chans = rec.sides[s].channels
+        chans = rec.side(s).schema.names
         idx = range(len(chans)) if not inputs_by_side or s not in inputs_by_side else inputs_by_side[s]
         picked += [(s, int(i)) for i in sorted(idx)]
     return picked
 
 
-def _stack(rec: Recording, picked, rows) -> tuple[np.ndarray, Normaliser]:
-    """Normalised input channels (training-split statistics per source channel)."""
-    cols, means, stds = [], [], []
-    for s, i in picked:
-        v = rec.sides[s].values[:, i]
-        norm = Normaliser.fit(split_chronological(rec.sides[s].values).train)
-        cols.append(v[rows] if rows is not None else v)
-        means.append(norm.mean[i])
-        stds.append(norm.std[i])
-    mean, std = np.array(means), np.array(stds)
-    return (np.stack(cols, axis=1) - mean) / std, Normaliser(mean, std)
+def _aligned(rec: Recording) -> None:
+    """LeFo reads both sides' windows at once: their rows must be the same instants."""
+    lengths = {s: len(t) for s, t in rec.sides.items()}
+    if len(set(lengths.values())) > 1 or any(rec.gaps_of(s) for s in rec.sides):
+        raise ValueError(f"LeFo needs both sides of {rec.name!r} on one gap-free time grid "
+                         f"(rows per side {lengths}, gaps {dict((s, len(rec.gaps_of(s))) for s in rec.sides)})")
 
 
-def lefo_windows(rec: Recording, trained, origins: np.ndarray, window: int) -> np.ndarray:
-    """Evaluation windows ``[k, W, n_in]`` on the validation+test stream (see tactile.evaluate)."""
-    picked = trained.lefo_inputs
-    n = len(rec)
-    sp_len = len(split_chronological(np.zeros(n)).train)
-    x, _ = _stack(rec, picked, np.arange(sp_len, n))
-    return np.stack([x[t - window : t] for t in origins])
+def _side_windows(rec: Recording, picked, rows: tuple[int, int], window: int, horizon: int, stride: int):
+    """Inputs ``[k, W, n_in]`` (each side normalised by its training split), the own
+    side's normalised targets ``[k, H, C]`` and the normalisations used, by the signal crate."""
+    train, _, _ = split_rows(len(rec))
+    xs, norms, target = [], {}, None
+    for s in dict.fromkeys(side for side, _ in picked):
+        trace = rec.side(s)
+        norms[s] = Normalisation.fit(trace, *train)
+        cols = [i for side, i in picked if side == s]
+        x, y, _ = windows(trace, *rows, window, horizon, inputs=cols, stride=stride, normalisation=norms[s])
+        xs.append(x)
+        if target is None:
+            target = y
+    return np.concatenate(xs, axis=2), target, norms
+
+
+def lefo_windows(rec: Recording, trained, start: int, stop: int, window: int, horizon: int) -> np.ndarray:
+    """Evaluation inputs ``[k, W, n_in]`` for rows ``start..stop`` at stride ``horizon``."""
+    x, _, _ = _side_windows(rec, trained.lefo_inputs, (start, stop), window, horizon, horizon)
+    return x
 
 
 def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=None):
@@ -124,8 +133,7 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     from tactile.train import TrainedModel, _torch_setup, make_optimiser
 
     torch = _torch_setup(config.threads, config.seed)
-    if side not in rec.sides:
-        raise ValueError(f"recording {rec.name!r} has no {side} side")
+    rec.side(side)
     started = time.perf_counter()
     picked = _inputs(rec, side, None)
     # The SFV restriction picks the channels whose window the network reads.
@@ -136,23 +144,18 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     history_pos = [p for p, (s, i) in enumerate(picked) if keep[s] is None or i in keep[s]]
     if not history_pos:
         raise ValueError("LeFo needs at least one input channel with its window")
-    n = len(rec)
-    sp = split_chronological(np.arange(n))
-    x_all, in_norm = _stack(rec, picked, None)
-    target = rec.sides[side].values[:n]
-    out_norm = Normaliser.fit(split_chronological(target).train)
-    y_all = out_norm.apply(target)
+    _aligned(rec)
+    train, validation, _ = split_rows(len(rec))
     w, hz = config.window, config.horizon
-    a, b = len(sp.train), len(sp.train) + len(sp.validation)
-    tx, _ = windows(x_all[:a], w, hz)
-    _, ty = windows(y_all[:a], w, hz)
+    tx, ty, norms = _side_windows(rec, picked, train, w, hz, 1)
     if config.max_train_windows and len(tx) > config.max_train_windows:
         stride = math.ceil(len(tx) / config.max_train_windows)
         tx, ty = tx[::stride], ty[::stride]
-    vx, _ = windows(x_all[a:b], w, hz, stride=hz)
-    _, vy = windows(y_all[a:b], w, hz, stride=hz)
-    in_names = [f"{s}.{rec.sides[s].channels[i]}" for s, i in picked]
-    out_names = qualified(side, rec.sides[side].channels)
+    vx, vy, _ = _side_windows(rec, picked, validation, w, hz, hz)
+    in_mean = np.array([norms[s].mean[i] for s, i in picked])
+    in_std = np.array([norms[s].std[i] for s, i in picked])
+    in_names = [f"{s}.{rec.side(s).schema.names[i]}" for s, i in picked]
+    out_names = rec.side(side).schema.qualified_names
     own = [i for s, i in picked if s == side]
     hold_gp = WindowGp(own, len(out_names), hz)
     hold_gp.fit_scale(np.asarray(tx)[:, :, : len(own)], np.asarray(ty))
@@ -207,10 +210,11 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     model.load_state_dict(best[1])
     model.eval()
     trained = TrainedModel(
-        model=model, config=config, side=side, channels=rec.sides[side].channels,
-        input_names=in_names, output_names=out_names, input_mean=in_norm.mean,
-        input_std=in_norm.std, output_mean=out_norm.mean, output_std=out_norm.std,
-        digest=data_digest(np.concatenate([rec.sides[s].values[:a] for s in rec.sides], axis=1)),
+        model=model, config=config, side=side, channels=tuple(rec.side(side).schema.names),
+        input_names=in_names, output_names=out_names, input_mean=in_mean,
+        input_std=in_std, output_mean=norms[side].mean, output_std=norms[side].std,
+        digest=data_digest(np.concatenate([t.data[train[0]:train[1]] for t in rec.sides.values()], axis=1)),
+        schema=rec.side(side).schema.to_toml(), rate_hz=rec.rate_hz,
         history=history, train_seconds=time.perf_counter() - started, lefo_inputs=picked,
         history_names=history_names,
     )

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile.data import CHANNELS, TASKS, Recording, SideTrace, load_recording, real_trace_path, simulate
+from tactile.data import TASKS, Recording, load_recording, real_trace_path, simulate
 from tactile.evaluate import METHODS, EvalOptions, evaluate_recording, read_rows, write_rows
 
 __all__ = ["run_report", "render"]
@@ -55,8 +55,7 @@ def _recordings(traces, quick: bool, seconds: float | None = None):
                 continue
             rec = load_recording(path)
             if quick:
-                op = rec.sides["operator"].values[5000:17000]
-                rec = Recording(rec.name, {"operator": SideTrace("operator", CHANNELS, op)})
+                rec = Recording(rec.name, {"operator": rec.side("operator").slice(5000, 17000)})
             yield rec
         elif name in TASKS:
             yield simulate(name, seconds or (12.0 if quick else 60.0), 0)
@@ -236,6 +235,9 @@ def render(src: Path, out: Path, latency: Path | None = None) -> None:
     traces = sorted({r["trace"] for r in rows})
     archs = [a for a in ("fc", "lstm", "resnet") if any(r["arch"] == a for r in rows)]
     sides = [s for s in ("operator", "robot") if any(r["side"] == s for r in rows)]
+    # The channels as the rows name them, in first-seen (schema) order: tables and
+    # figures are sized to the schema the traces have.
+    channels = list(dict.fromkeys(r["channel"] for r in rows))
 
     # Table 1 per trace.
     per_chan = _agg(rows, ("trace", "method", "arch", "side", "channel"))
@@ -249,7 +251,7 @@ def render(src: Path, out: Path, latency: Path | None = None) -> None:
                     header.append(f"{ARCH_NAMES[a]} {PAPER_NAMES[m]} {SIDE_TAG[s]}")
                     cols.append((m, a, s))
         body = []
-        for c in CHANNELS:
+        for c in dict.fromkeys(r["channel"] for r in rows if r["trace"] == trace):
             body.append([c] + [_fmt(per_chan.get((trace, m, a, s, c))) for m, a, s in cols])
         body.append(["Average"] + [_fmt(per_side.get((trace, m, a, s))) for m, a, s in cols])
         _write_table(out / f"table1-{trace}", header, body,
@@ -287,7 +289,7 @@ def render(src: Path, out: Path, latency: Path | None = None) -> None:
     _latency_table(out, latency)
 
     # SFV tables and figures.
-    header = ["Trace", "Side", "Scorer", *CHANNELS, "selected", "v(N)", "v(∅)", "seconds"]
+    header = ["Trace", "Side", "Scorer", *channels, "selected", "v(N)", "v(∅)", "seconds"]
     body, agree = [], []
     for trace, info in infos.items():
         for side, si in info.get("sides", {}).items():
@@ -328,15 +330,15 @@ def render(src: Path, out: Path, latency: Path | None = None) -> None:
         fig, axes = plt.subplots(1, len(sides), figsize=(4 + 2.2 * len(traces) * len(sides) / 2, 4),
                                  squeeze=False)
         for ax, side in zip(axes[0], sides):
-            grid = np.full((len(CHANNELS), len(traces)), np.nan)
+            grid = np.full((len(channels), len(traces)), np.nan)
             for j, t in enumerate(traces):
-                for i, c in enumerate(CHANNELS):
+                for i, c in enumerate(channels):
                     v = per_chan.get((t, method, arch, side, c))
                     if v is not None:
                         grid[i, j] = 100 * v[0]
             im = ax.imshow(grid, vmin=0, vmax=100, cmap="viridis", aspect="auto")
             ax.set_xticks(range(len(traces)), traces, rotation=60, ha="right", fontsize=6)
-            ax.set_yticks(range(len(CHANNELS)), CHANNELS)
+            ax.set_yticks(range(len(channels)), channels)
             ax.set_title(f"{PAPER_NAMES[method]} {ARCH_NAMES[arch]} {SIDE_TAG[side]}")
             for i in range(grid.shape[0]):
                 for j in range(grid.shape[1]):

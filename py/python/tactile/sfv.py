@@ -62,7 +62,7 @@ METRICS = ("skill", "acc_range")
 
 def _acc_range(mean_n: np.ndarray, y_n: np.ndarray, std: np.ndarray, rng99: np.ndarray) -> np.ndarray:
     """acc_range per leading batch entry, averaged over (windows, H), then over the channels
-    where it is defined (``tactile.evaluate.channel_scales``); normalised inputs."""
+    where it is defined; normalised inputs."""
     err = np.abs(mean_n - y_n) * std
     hits = (err <= 0.1 * rng99).mean(axis=(-3, -2))
     return np.nanmean(np.where(np.isnan(rng99), np.nan, hits), axis=-1)
@@ -86,11 +86,14 @@ def _score(metric: str, mean_n, y_n, std, rng99):
 def _setup(rec: Recording, side: str, window: int, horizon: int, max_windows: int):
     from tactile.train import prepare
 
-    data = prepare(rec, side, range(len(rec.sides[side].channels)), window, horizon, max_windows)
-    from tactile.evaluate import channel_scales
+    from tactile._core import ChannelStats
 
-    rng99, _ = channel_scales(data.split_raw.train)
-    return data, rng99
+    trace = rec.side(side)
+    data = prepare(rec, side, range(len(trace.schema)), window, horizon, max_windows)
+    stats = ChannelStats.from_trace(trace, *data.split[0])
+    # The training range P99 - P1 of the protocol's acc_range; undefined (NaN) on a constant channel.
+    rng99 = np.asarray(stats.p99) - np.asarray(stats.p1)
+    return data, np.where(rng99 > 0, rng99, np.nan)
 
 
 def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int = 10,

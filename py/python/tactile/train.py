@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile.data import Normaliser, Recording, data_digest, qualified, split_chronological, windows
+from tactile._core import Normalisation, windows_between_gaps
+from tactile.data import Recording, data_digest, split_rows
 from tactile.oracle import WindowGp
 
 __all__ = ["Prepared", "TrainConfig", "TrainedModel", "gaussian_kl", "make_optimiser", "prepare",
@@ -70,48 +71,59 @@ class TrainConfig:
 
 @dataclass
 class Prepared:
-    """One side's data, split, normalised and windowed."""
+    """One side's data, split, normalised and windowed by the signal crate."""
 
     side: str
     channels: tuple[str, ...]
     inputs: np.ndarray  # indices of the input channels in schema order
-    normaliser: Normaliser
-    split_raw: object
+    normaliser: Normalisation
+    split: tuple[tuple[int, int], tuple[int, int], tuple[int, int]]
     train_x: np.ndarray
     train_y: np.ndarray
     val_x: np.ndarray
     val_y: np.ndarray
     digest: str
+    rate_hz: float = 1000.0
+    dropped_for_gaps: int = 0
 
     @property
     def input_names(self) -> list[str]:
-        return qualified(self.side, [self.channels[i] for i in self.inputs])
+        return [f"{self.side}.{self.channels[i]}" for i in self.inputs]
 
     @property
     def output_names(self) -> list[str]:
-        return qualified(self.side, self.channels)
+        return [f"{self.side}.{c}" for c in self.channels]
 
 
 def prepare(rec: Recording, side: str, inputs, window: int = 10, horizon: int = 10,
             max_train_windows: int | None = None) -> Prepared:
-    """Split, normalise and window one side of ``rec`` with the input channel indices ``inputs``."""
-    if side not in rec.sides:
-        raise ValueError(f"recording {rec.name!r} has no {side} side (has {sorted(rec.sides)})")
-    trace = rec.sides[side]
-    split = split_chronological(trace.values)
-    norm = Normaliser.fit(split.train)
+    """Split, normalise and window one side of ``rec`` with the input channel indices ``inputs``.
+
+    The split, the training normalisation and the windows are the signal
+    crate's; no window spans one of the recording's gaps.
+    """
+    trace = rec.side(side)
+    train, validation, _ = split_rows(len(trace))
+    norm = Normalisation.fit(trace, *train)
     inputs = np.asarray(sorted(inputs), dtype=np.int64)
     if len(inputs) == 0:
         raise ValueError("at least one input channel is needed")
-    tx, ty = windows(norm.apply(split.train), window, horizon)
+    gaps = rec.gaps_of(side)
+    tx, ty, _, dropped_t = windows_between_gaps(trace, *train, window, horizon, gaps,
+                                                inputs=[int(i) for i in inputs], normalisation=norm)
+    if len(tx) == 0:
+        raise ValueError(f"{rec.name} {side}: the training split ({train[1] - train[0]} rows) holds no "
+                         f"window of {window} + {horizon} samples between gaps")
     if max_train_windows and len(tx) > max_train_windows:
         stride = math.ceil(len(tx) / max_train_windows)
         tx, ty = tx[::stride], ty[::stride]
-    vx, vy = windows(norm.apply(split.validation), window, horizon, stride=horizon)
-    return Prepared(side, trace.channels, inputs, norm, split,
-                    np.ascontiguousarray(tx[:, :, inputs]), np.ascontiguousarray(ty),
-                    np.ascontiguousarray(vx[:, :, inputs]), np.ascontiguousarray(vy),
-                    data_digest(split.train))
+    vx, vy, _, dropped_v = windows_between_gaps(trace, *validation, window, horizon, gaps,
+                                                inputs=[int(i) for i in inputs], stride=horizon,
+                                                normalisation=norm)
+    return Prepared(side, tuple(trace.schema.names), inputs, norm, (train, validation, _),
+                    np.ascontiguousarray(tx), np.ascontiguousarray(ty),
+                    np.ascontiguousarray(vx), np.ascontiguousarray(vy),
+                    data_digest(trace.data[train[0]:train[1]]), trace.rate_hz, dropped_t + dropped_v)
 
 
 @dataclass
@@ -135,6 +147,8 @@ class TrainedModel:
     lefo_inputs: list | None = None
     # The inputs whose window the network sees (the rest: their last sample); None = all.
     history_names: list[str] | None = None
+    schema: str = ""  # the side's schema as TOML (a Schema does not pickle)
+    rate_hz: float = 1000.0
 
 
 def make_optimiser(model, config: TrainConfig):
@@ -314,5 +328,6 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig,
         history_names=history_names,
         input_mean=norm.mean[data.inputs], input_std=norm.std[data.inputs],
         output_mean=norm.mean, output_std=norm.std, digest=data.digest, history=history,
+        schema=rec.side(side).schema.to_toml(), rate_hz=data.rate_hz,
         train_seconds=time.perf_counter() - started - oracle_seconds, oracle_seconds=oracle_seconds,
     )
