@@ -11,7 +11,9 @@ pytest.importorskip("torch")
 pytest.importorskip("onnxruntime")
 
 from tactile.bundle import BundleError, export_bundle, load_bundle  # noqa: E402
-from tactile.data import paper_schema, simulate  # noqa: E402
+from tactile.bundle import schema_json  # noqa: E402
+from tactile.data import simulate  # noqa: E402
+from tactile import Schema  # noqa: E402
 from tactile.train import TrainConfig, train_gp_nn  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
@@ -28,15 +30,15 @@ def bundle_dir(request, recording, tmp_path_factory):
                       max_train_windows=300, oracle_n_opt=60, oracle_n_cond=120, progress=False,
                       command="pytest")
     trained = train_gp_nn(recording, "operator", [2, 5, 8], cfg)
-    raw = recording.sides["operator"].values[:, [2, 5, 8]]
+    raw = recording.sides["operator"].data[:, [2, 5, 8]]
     golden = np.stack([raw[s : s + 10] for s in (100, 2000, 4000)])
     out = tmp_path_factory.mktemp(request.param)
-    export_bundle(trained, out, golden, paper_schema("operator"))
+    export_bundle(trained, out, golden)
     return out
 
 
 def test_exported_bundle_loads_and_reproduces_its_golden_outputs(bundle_dir):
-    b = load_bundle(bundle_dir, expected_schema=paper_schema("operator"))
+    b = load_bundle(bundle_dir, expected_schema=schema_json(Schema.paper_default("operator")))
     meta = json.loads((bundle_dir / "bundle.json").read_text())
     assert meta["input_channels"] == ["operator.p_z", "operator.v_z", "operator.f_z"]
     assert len(meta["output_channels"]) == 9
@@ -100,7 +102,7 @@ def test_a_missing_model_file_is_named(bundle_dir, tmp_path):
 
 def test_an_unexpected_schema_is_rejected(bundle_dir):
     with pytest.raises(BundleError, match="schema"):
-        load_bundle(bundle_dir, expected_schema=paper_schema("robot"))
+        load_bundle(bundle_dir, expected_schema=schema_json(Schema.paper_default("robot")))
 
 
 COMMITTED = sorted(p.parent for p in MODELS.glob("*/bundle.json"))
@@ -131,13 +133,13 @@ def test_a_gp_sfv_network_reads_the_selected_windows_and_every_last_sample(recor
                       command="pytest")
     trained = train_gp_nn(recording, "operator", range(9), cfg, history=[2, 5, 8])
     assert trained.history_names == ["operator.p_z", "operator.v_z", "operator.f_z"]
-    raw = recording.sides["operator"].values
+    raw = recording.sides["operator"].data
     golden = np.stack([raw[s : s + 10] for s in (100, 2000, 4000)])
-    export_bundle(trained, tmp_path, golden, paper_schema("operator"))
+    export_bundle(trained, tmp_path, golden)
     meta = json.loads((tmp_path / "bundle.json").read_text())
     assert len(meta["input_channels"]) == 9
     assert meta["training"]["history_channels"] == trained.history_names
-    b = load_bundle(tmp_path, expected_schema=paper_schema("operator"))
+    b = load_bundle(tmp_path, expected_schema=schema_json(Schema.paper_default("operator")))
 
     x = (golden - trained.input_mean) / trained.input_std
     dropped = [0, 1, 3, 4, 6, 7]

@@ -13,7 +13,10 @@ def test_metrics_match_their_definitions_on_a_hand_example():
     y = np.array([[[1.0, 0.0]], [[2.0, 10.0]]])          # k=2, H=1, C=2
     y_hat = np.array([[[1.05, 0.5]], [[2.5, 10.0]]])
     var = np.array([[[0.01, 1.0]], [[0.01, 4.0]]])
-    m = channel_metrics(y, y_hat, var, rng99=np.array([1.0, 10.0]), std=np.array([0.5, 2.0]))
+    from tactile import ChannelStats
+
+    stats = ChannelStats(mean=[0.0, 0.0], std=[0.5, 2.0], p1=[0.0, 0.0], p99=[1.0, 10.0])
+    m = channel_metrics(y, y_hat, var, stats)
     np.testing.assert_allclose(m["acc_rel"][0], [0.5, 0.5])     # |0.05|/1 < 0.1; 0.5/2 no; 0.5/1e-8 no; 0 yes
     np.testing.assert_allclose(m["acc_range"][0], [0.5, 1.0])   # tolerances 0.1 and 1.0
     np.testing.assert_allclose(m["rmse"][0], [math.sqrt((0.05**2 + 0.5**2) / 2), math.sqrt(0.125)])
@@ -37,17 +40,18 @@ def test_protocol_scores_baselines_on_every_side_channel_and_horizon():
     assert 0.0 < by[("operator", "gp", "p_x", 5)]["cov95"] <= 1.0
 
 
-def test_a_channel_constant_in_training_has_no_range_and_is_left_out_of_acc_range():
-    from tactile.evaluate import channel_metrics, channel_scales
+def test_a_channel_constant_in_training_has_no_nrmse():
+    from tactile import ChannelStats
+    from tactile.evaluate import channel_metrics
     from tactile.sfv import _acc_range
 
     train = np.column_stack([np.linspace(0.0, 1.0, 101), np.zeros(101)])
-    rng99, std = channel_scales(train)
-    assert np.isclose(rng99[0], 0.98) and np.isnan(rng99[1]) and np.isnan(std[1]) and std[0] > 0
+    stats = ChannelStats.from_values(train)
     y = np.zeros((4, 2, 2))
     y_hat = y + np.array([0.05, 1e-9])  # within 10 % of channel 0's range; off on channel 1
-    m = channel_metrics(y, y_hat, None, rng99, std)
-    assert (m["acc_range"][:, 0] == 1.0).all() and np.isnan(m["acc_range"][:, 1]).all()
+    m = channel_metrics(y, y_hat, None, stats)
+    assert (m["acc_range"][:, 0] == 1.0).all()
     assert np.isnan(m["nrmse"][:, 1]).all() and (m["rmse"][:, 1] > 0).all()
+    rng99 = np.array([0.98, np.nan])
     # The SFV scorer's acc_range averages over the channels where it is defined.
     assert _acc_range(y_hat, y, np.ones(2), rng99) == 1.0

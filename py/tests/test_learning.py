@@ -20,7 +20,7 @@ def test_gp_sfv_fc_beats_zero_order_hold_on_nrmse_over_horizons_1_to_10():
     """
     rec = simulate("tapping-max-stiffness-z", 24.0, seed=7)
     res = sfv_result(score_subsets_gp(rec, "operator", n_opt=80, n_cond=120, n_scale=400))
-    selected = [list(rec.sides["operator"].channels).index(c) for c in res["selected"]]
+    selected = [rec.sides["operator"].schema.names.index(c) for c in res["selected"]]
     opts = EvalOptions(methods=["zoh", "gp-sfv"], architectures=["fc"], seeds=1, epochs=20,
                        max_train_windows=4000)
     rec_op = type(rec)(rec.name, {"operator": rec.sides["operator"]})

@@ -100,7 +100,6 @@ def test_nn_scorer_trains_all_511_subset_models_in_one_pass():
 def test_lefo_uses_both_sides_and_exports_a_loadable_bundle(tmp_path):
     pytest.importorskip("torch")
     from tactile.bundle import export_bundle, load_bundle
-    from tactile.data import paper_schema
     from tactile.evaluate import EvalOptions, evaluate_recording
     from tactile.lefo import train_lefo
     from tactile.train import TrainConfig
@@ -111,9 +110,8 @@ def test_lefo_uses_both_sides_and_exports_a_loadable_bundle(tmp_path):
     trained = train_lefo(rec, "robot", cfg)
     assert len(trained.input_names) == 18 and trained.input_names[0] == "robot.p_x"
     assert trained.input_names[9] == "operator.p_x"
-    both = np.hstack([rec.sides["robot"].values, rec.sides["operator"].values])
-    export_bundle(trained, tmp_path / "b", np.stack([both[s : s + 10] for s in (0, 3000)]),
-                  paper_schema("robot"))
+    both = np.hstack([rec.sides["robot"].data, rec.sides["operator"].data])
+    export_bundle(trained, tmp_path / "b", np.stack([both[s : s + 10] for s in (0, 3000)]))
     assert load_bundle(tmp_path / "b").meta["training"]["method"] == "lefo"
     rows, _ = evaluate_recording(rec, EvalOptions(methods=["lefo", "zoh"], architectures=["fc"], seeds=1,
                                                   epochs=2, max_train_windows=600))

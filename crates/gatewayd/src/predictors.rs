@@ -34,8 +34,14 @@ pub fn build(direction: &DirectionConfig) -> Result<Box<dyn Predictor>, ChainErr
             "optional model bundle not found; the chain runs without it"
         );
     }
-    tactile_predictor::build(&direction.predictor, schema).map_err(|source| ChainError::Predictor {
+    let refused = |source| ChainError::Predictor {
         side: schema.side.name().to_owned(),
         source: Box::new(source),
-    })
+    };
+    let rate_hz = 1e9 / direction.params.stream.period_ns as f64;
+    direction
+        .predictor
+        .check_sample_rate(rate_hz)
+        .map_err(refused)?;
+    tactile_predictor::build(&direction.predictor, schema).map_err(refused)
 }

@@ -207,6 +207,41 @@ impl PredictorSpec {
         matches!(self, PredictorSpec::Onnx { bundle, optional: true } if !bundle.join("bundle.json").is_file())
     }
 
+    /// That every present bundle was trained at `rate_hz` (the gateway's
+    /// sample rate): a network's window and horizon count samples, so a
+    /// bundle trained at 500 Hz would predict 20 ms ahead where 10 were asked.
+    /// Rates within one part in 10^6 agree (a period in whole µs or ns).
+    pub fn check_sample_rate(&self, rate_hz: f64) -> Result<(), BuildError> {
+        self.check_rate_at(rate_hz, "")
+    }
+
+    fn check_rate_at(&self, rate_hz: f64, prefix: &str) -> Result<(), BuildError> {
+        match self {
+            PredictorSpec::Onnx { bundle, .. } if !self.is_absent_bundle() => {
+                let at = |source| BuildError::BundleAt {
+                    field: format!("{prefix}bundle"),
+                    source,
+                };
+                let found = crate::Bundle::read_metadata(bundle).map_err(at)?.sample_rate_hz;
+                if (found - rate_hz).abs() > 1e-6 * rate_hz {
+                    return Err(at(crate::BundleError::Mismatch {
+                        field: "sample_rate_hz".into(),
+                        expected: format!("{rate_hz} Hz (the gateway's sample period)"),
+                        found: format!("{found} Hz"),
+                    }));
+                }
+                Ok(())
+            }
+            PredictorSpec::Chain { members, .. } => {
+                for (i, member) in members.iter().enumerate() {
+                    member.check_rate_at(rate_hz, &format!("{prefix}members[{i}]."))?;
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Everything [`build`] checks except a present bundle's content: the
     /// fields, the chains, the gates, the GP's channels, and that a required
     /// bundle is there. Cheap: no network is loaded and no thread started.

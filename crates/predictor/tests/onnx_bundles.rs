@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 use tactile_predictor::{
-    Architecture, Bundle, BundleError, Engine, Golden, OnnxPredictor, Predictor,
+    Architecture, Bundle, BundleError, Engine, Golden, OnnxPredictor, Predictor, PredictorSpec,
 };
 use tactile_signal::{PredictorId, Schema, Side};
 
@@ -412,4 +412,49 @@ fn bad_bundles_are_rejected_naming_the_field() {
             Err(BundleError::Io { ref path, .. }) if path.ends_with("golden.json")
         ));
     }
+}
+
+#[test]
+fn a_bundle_for_another_schema_is_refused_naming_both_schemas() {
+    let Some(source) = bundle_dir(Side::Robot, "fc") else {
+        return;
+    };
+    let one_dof = Schema::one_dof(Side::Robot);
+    let Err(BundleError::Mismatch {
+        field,
+        expected,
+        found,
+    }) = Bundle::load(&source, &one_dof)
+    else {
+        panic!("a 9-channel bundle must be refused for a 1-DOF side");
+    };
+    assert_eq!(field, "schema.channels");
+    assert!(expected.contains("[p_x, v_x, f_x]"), "{expected}");
+    assert!(found.contains("p_x, p_y, p_z") && found.contains("(9 channels)"), "{found}");
+}
+
+#[test]
+fn a_bundle_trained_at_another_rate_is_refused_by_the_rate_check() {
+    let Some(source) = bundle_dir(Side::Robot, "fc") else {
+        return;
+    };
+    let s = Scratch::of(&source, "rate-500");
+    s.edit_json("bundle.json", |v| v["sample_rate_hz"] = 500.0.into());
+    let spec = PredictorSpec::Chain {
+        members: vec![PredictorSpec::Onnx {
+            bundle: s.0.clone(),
+            optional: false,
+        }],
+        variance_bound: tactile_predictor::VarianceBound::Scalar(1.0),
+    };
+    spec.check_sample_rate(500.0).unwrap();
+    let err = spec.check_sample_rate(1000.0).unwrap_err().to_string();
+    assert!(err.contains("members[0].bundle") && err.contains("sample_rate_hz"), "{err}");
+    assert!(err.contains("1000 Hz") && err.contains("500 Hz"), "{err}");
+
+    s.edit_json("bundle.json", |v| v["sample_rate_hz"] = (-1.0).into());
+    assert_eq!(
+        mismatch_field(Bundle::load(&s.0, &Schema::paper_default(Side::Robot))),
+        "sample_rate_hz"
+    );
 }

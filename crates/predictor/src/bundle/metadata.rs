@@ -115,6 +115,9 @@ pub struct BundleMetadata {
     pub side: Side,
     /// The side's channel schema.
     pub schema: Schema,
+    /// Samples per second the network was trained at: its window and horizon
+    /// count samples, so it only means what it learnt at this rate.
+    pub sample_rate_hz: f64,
     /// Qualified names (`operator.p_x`) of the input channels, in input order.
     pub input_channels: Vec<String>,
     /// Qualified names of the predicted channels, in output order.

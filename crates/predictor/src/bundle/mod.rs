@@ -107,6 +107,13 @@ impl Bundle {
         Ok(bundle)
     }
 
+    /// Reads and parses `dir/bundle.json` alone, without checking it against a
+    /// schema or loading the network (what a configuration check needs first).
+    pub fn read_metadata(dir: impl AsRef<Path>) -> Result<BundleMetadata, BundleError> {
+        let meta_path = dir.as_ref().join("bundle.json");
+        validate::parse_metadata(&meta_path, &validate::read(&meta_path)?)
+    }
+
     /// The directory the bundle was loaded from.
     pub fn dir(&self) -> &Path {
         &self.dir

@@ -62,6 +62,11 @@ pub(super) fn parse_metadata(path: &Path, bytes: &[u8]) -> Result<BundleMetadata
     }
 }
 
+fn channel_list(schema: &Schema) -> String {
+    let names: Vec<&str> = schema.names().collect();
+    format!("[{}] ({} channels)", names.join(", "), names.len())
+}
+
 /// Validates `bundle.json` against the gateway's schema; returns the schema
 /// columns of the inputs and of the outputs.
 pub(super) fn check_metadata(
@@ -74,11 +79,18 @@ pub(super) fn check_metadata(
     if m.schema.side != m.side {
         return Err(mismatch("schema.side", m.side, m.schema.side));
     }
+    if !(m.sample_rate_hz.is_finite() && m.sample_rate_hz > 0.0) {
+        return Err(invalid(
+            "sample_rate_hz",
+            format!("{} is not a positive, finite rate", m.sample_rate_hz),
+        ));
+    }
     if m.schema.channels.len() != expected.channels.len() {
+        // Both schemas in full: a count alone does not say which side is wrong.
         return Err(mismatch(
             "schema.channels",
-            format!("{} channels", expected.channels.len()),
-            format!("{} channels", m.schema.channels.len()),
+            format!("the configured schema {}", channel_list(expected)),
+            format!("the bundle's schema {}", channel_list(&m.schema)),
         ));
     }
     for (i, (want, have)) in expected.channels.iter().zip(&m.schema.channels).enumerate() {
