@@ -122,9 +122,13 @@ def test_digest_is_of_the_float64_bytes():
     assert data_digest(v) == "sha256:" + hashlib.sha256(v.astype("<f8").tobytes()).hexdigest()
 
 
-def test_trace_rejects_non_finite_values():
-    with pytest.raises(Exception, match="(?i)finite|nan"):
-        Trace(Schema.one_dof("robot"), np.array([[0.0, np.nan, 0.0]]))
+def test_a_non_finite_value_in_an_npz_is_refused_naming_its_row(tmp_path):
+    data = np.zeros((20, 3))
+    data[7, 1] = np.nan
+    np.savez(tmp_path / "r.npz", operator=data, operator_schema=np.array(Schema.one_dof("operator").to_toml()))
+    with pytest.raises(TraceFileError, match="row 7 column 1: nan"):
+        load_recording(tmp_path / "r.npz")
+    assert Trace  # the data model the reader builds
 
 
 _ = read_recording  # the MCAP reader: exercised end to end by the gateway loop test

@@ -249,6 +249,11 @@ def _load_npz(path: Path, schema: str | Schema | None, side: Side | None) -> Rec
         sides = {}
         for s in present:
             data = z[s]
+            bad = np.argwhere(~np.isfinite(data))
+            if len(bad):
+                row, col = (int(v) for v in bad[0])
+                raise TraceFileError(f"{path}: array {s!r} row {row} column {col}: {data[row, col]} is not "
+                                     "a finite number")
             given = resolve_schema(schema, s)
             stored = Schema.from_toml(str(z[f"{s}_schema"])) if f"{s}_schema" in z.files else None
             if stored is not None:

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tactile.data import Recording
-from tactile.native import backend_report, shapley_values
+from tactile.native import shapley_values
 
 __all__ = ["SubsetTable", "agreement", "score_subsets_gp", "score_subsets_nn", "sfv_result"]
 
@@ -225,7 +225,6 @@ def sfv_result(table: SubsetTable, threshold: float = 0.1, min_keep: int = 6) ->
         "rule": f"phi >= {threshold}, at least the top {min_keep}",
         "scores": [float(v) for v in table.scores],
         "score_seconds": table.seconds,
-        "backend": backend_report()["sfv"],
     }
 
 
