@@ -13,7 +13,7 @@ VENV_STAMP := $(VENV)/.tactile-deps-$(shell sha256sum py/requirements-dev.txt 2>
 help:
 	@echo "make demo        run gatewayd on the shipped edge.toml with simulated operator and robot peers"
 	@echo "make test        everything CI checks: fmt, clippy, docs, cargo tests, the Python wheel and pytest"
-	@echo "make lint        cargo fmt --check and clippy with -D warnings"
+	@echo "make lint        cargo fmt --check, clippy with -D warnings, ruff and mypy over py/python"
 	@echo "make bench       criterion latency benches (cargo bench)"
 	@echo "make venv        the project virtualenv with the Python dependencies"
 	@echo "make wheel       build the tactile wheel into the virtualenv (maturin develop --release)"
@@ -36,8 +36,13 @@ fmt-check:
 clippy:
 	cargo clippy --workspace --all-targets --locked -- -D warnings
 
+.PHONY: py-lint
+# ruff and mypy over the Python package (settings in py/pyproject.toml).
+py-lint: venv
+	cd py && ../$(VENV)/bin/ruff check python && ../$(VENV)/bin/mypy
+
 .PHONY: lint
-lint: fmt-check clippy
+lint: fmt-check clippy py-lint
 
 .PHONY: doc
 doc:

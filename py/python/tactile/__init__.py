@@ -39,6 +39,7 @@ from tactile._core import (
     TraceError,
     TracePair,
     WindowError,
+    __version__,
     chronological_split,
     detect_format,
     evaluate_all,
@@ -58,7 +59,6 @@ from tactile._core import (
     write_delimited,
     write_npy,
     write_paper_csv,
-    __version__,
 )
 
 __all__ = [

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -158,7 +159,7 @@ class Bundle:
 
     path: Path
     meta: dict
-    session: object
+    session: Any  # an onnxruntime.InferenceSession
 
     @property
     def architecture(self) -> str:
@@ -255,7 +256,7 @@ def _dims(value_info) -> list:
     return [d.dim_value if d.HasField("dim_value") else None for d in value_info.type.tensor_type.shape.dim]
 
 
-def _check_graph(meta: dict, model_path: Path) -> None:
+def _check_graph(meta: dict, model_path: Path) -> tuple[dict, dict, Any]:
     import onnx
 
     try:

@@ -266,9 +266,8 @@ def cmd_inspect(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from tactile.report import run_report
-
     from tactile.data import TASKS
+    from tactile.report import run_report
 
     traces = args.traces.split(",") if args.traces else None
     for t in traces or []:

@@ -32,9 +32,9 @@ from tactile._core import (
     read_iotactilesim,
     read_npy,
     read_recording,
-    simulate as _simulate,
     tasks,
 )
+from tactile._core import simulate as _simulate
 
 __all__ = [
     "FORMATS",
@@ -178,7 +178,7 @@ def _read_side(path: Path, fmt: str, side: str, schema: Schema | None, rate_hz: 
                                  f"header {header}; give --rate HZ")
         if time is not None:
             return read_delimited(path, schema, time_column=time, time_unit=_TIME_COLUMNS[time.lower()]), [], {}
-        return read_delimited(path, schema, rate_hz=rate_hz), [], {}
+        return read_delimited(path, schema, rate_hz=float(rate_hz or 0.0)), [], {}
     if fmt == "npy":
         data = np.load(path, mmap_mode="r")
         schema = schema or _schema_by_count(data.shape[1] if data.ndim == 2 else 1, side, path)
@@ -246,7 +246,7 @@ def _load_npz(path: Path, schema: str | Schema | None, side: Side | None) -> Rec
         if not present:
             raise TraceFileError(f"{path}: holds no {side or 'operator or robot'} array (has {z.files})")
         rate = float(z["rate_hz"]) if "rate_hz" in z.files else 1000.0
-        sides = {}
+        sides: dict[str, Trace] = {}
         for s in present:
             data = z[s]
             bad = np.argwhere(~np.isfinite(data))

@@ -27,10 +27,10 @@ network methods for each architecture and seed.
 from __future__ import annotations
 
 import csv
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -56,7 +56,8 @@ def channel_metrics(y: np.ndarray, y_hat: np.ndarray, var: np.ndarray | None,
     rather than infinite. RMSE still reports it.
     """
     report = score_forecasts(y, y_hat, stats, var)
-    grid = report["per_step_channel"]
+    grid = cast(list, report["per_step_channel"])
+
     def pick(key: str) -> np.ndarray:
         return np.array([[np.nan if m[key] is None else m[key] for m in row] for row in grid], dtype=np.float64)
     out = {k: pick(k) for k in ("acc_rel", "acc_range", "rmse", "nrmse", "nlpd")}

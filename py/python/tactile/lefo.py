@@ -33,9 +33,9 @@ import time
 
 import numpy as np
 
-from tactile.oracle import WindowGp
 from tactile._core import Normalisation, windows
 from tactile.data import Recording, data_digest, split_rows
+from tactile.oracle import WindowGp
 
 __all__ = ["KSG_K", "ksg_mi", "lefo_windows", "soft_ksg_mi", "train_lefo"]
 
@@ -137,11 +137,11 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     started = time.perf_counter()
     picked = _inputs(rec, side, None)
     # The SFV restriction picks the channels whose window the network reads.
-    keep = {side: None if own_inputs is None else {int(i) for i in own_inputs}}
+    keep: dict[str, set[int] | None] = {side: None if own_inputs is None else {int(i) for i in own_inputs}}
     for s in rec.sides:
         if s != side:
             keep[s] = None if other_inputs is None else {int(i) for i in other_inputs}
-    history_pos = [p for p, (s, i) in enumerate(picked) if keep[s] is None or i in keep[s]]
+    history_pos = [p for p, (s, i) in enumerate(picked) if (ks := keep[s]) is None or i in ks]
     if not history_pos:
         raise ValueError("LeFo needs at least one input channel with its window")
     _aligned(rec)

@@ -66,7 +66,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tactile.native import GpHyper, fit_gp, optimise_gp
+from tactile.native import GpHyper, GpPosterior, fit_gp, optimise_gp
 
 __all__ = ["OracleLabels", "WindowGp", "online_gp_forecast"]
 
@@ -101,7 +101,7 @@ class WindowGp:
         # Positions (among ``inputs``) of the channels whose whole window the
         # GP sees; the others enter with their last sample only (see
         # tactile.models on history channels). ``None``: all of them.
-        self.history = None
+        self.history: np.ndarray | None = None
         if history is not None and sorted(history) != list(range(len(self.inputs))):
             self.history = np.asarray(sorted(history), dtype=np.int64)
             self._last_only = np.setdiff1d(np.arange(len(self.inputs)), self.history)
@@ -110,7 +110,7 @@ class WindowGp:
         self.groups = [np.asarray(g, dtype=np.int64) for g in (groups or [[c] for c in range(n_out)])]
         self.hyper: list[GpHyper] | None = None
         self.scale: np.ndarray | None = None
-        self._posterior = None
+        self._posterior: list[GpPosterior] | None = None
 
     def features(self, x: np.ndarray) -> np.ndarray:
         """Kernel inputs ``[k, d]`` of windows ``x`` ``[k, W, |inputs|]``."""
@@ -128,6 +128,7 @@ class WindowGp:
         self.scale = np.where(s > 1e-9, s, 1.0).reshape(self.horizon, self.n_out)
 
     def _targets(self, x: np.ndarray, y: np.ndarray, g: np.ndarray) -> np.ndarray:
+        assert self.scale is not None, "fit_scale comes first"
         z = self._residual(x, y)[:, :, g] / self.scale[:, g]
         return z.reshape(len(x), -1)
 
@@ -171,6 +172,7 @@ class WindowGp:
             xb = x[i : i + batch]
             mean[i : i + batch] = _prior_mean(xb, self.inputs, self.n_out, self.horizon)
             flat = self.features(xb)
+            assert self.scale is not None and self._posterior is not None, "fit comes first"
             for g, post in zip(self.groups, self._posterior):
                 mu, v = post.predict(flat)
                 s = self.scale[:, g]

@@ -176,7 +176,8 @@ def _latency_table(out: Path, latency: Path | None) -> None:
     _write_table(out / "table3", header, body,
                  f"Inference time per predicted sample, batch 1, measured by the Rust predictor bench "
                  f"(`{path}`, {rec['machine']}, {when}). p99 of a two-operation row is the sum of the "
-                 "two p99s, an upper bound; CPU: the thread's CPU time (without preemption). The paper's figures for comparison: LeFo 12.4 ms, "
+                 "two p99s, an upper bound; CPU: the thread's CPU time (without preemption). "
+                 "The paper's figures for comparison: LeFo 12.4 ms, "
                  "LeFo+SFV 8.8 ms, GP 7.3 ms, GP+SFV 2.2 ms per sample.")
 
 
@@ -318,7 +319,8 @@ def render(src: Path, out: Path, latency: Path | None = None) -> None:
                 fig.savefig(out / f"sfv-{trace}-{side}.png", dpi=120)
                 plt.close(fig)
     if body:
-        _write_table(out / "sfv", header, body, "Shapley feature values (skill score on the validation split; see tactile.sfv).")
+        _write_table(out / "sfv", header, body,
+                     "Shapley feature values (skill score on the validation split; see tactile.sfv).")
     if agree:
         _write_table(out / "sfv-agreement", ["Trace", "Side", "Jaccard", "Spearman ρ", "both select"],
                      agree, "Agreement of the GP and NN subset scorers.")

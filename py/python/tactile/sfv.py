@@ -84,9 +84,8 @@ def _score(metric: str, mean_n, y_n, std, rng99):
 
 
 def _setup(rec: Recording, side: str, window: int, horizon: int, max_windows: int):
-    from tactile.train import prepare
-
     from tactile._core import ChannelStats
+    from tactile.train import prepare
 
     trace = rec.side(side)
     data = prepare(rec, side, range(len(trace.schema)), window, horizon, max_windows)
@@ -109,6 +108,7 @@ def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int =
     c = len(data.channels)
     full = WindowGp(range(c), c, horizon, groups=[range(c)])
     full.optimise(data.train_x, data.train_y, n_opt=n_opt, seed=seed)
+    assert full.hyper is not None, "optimise sets the hyperparameters"
     hyper = full.hyper[0]
     cond = np.unique(np.linspace(0, len(data.train_x) - 1, num=min(n_cond, len(data.train_x)))
                      .round().astype(int))

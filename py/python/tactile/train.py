@@ -103,7 +103,7 @@ def prepare(rec: Recording, side: str, inputs, window: int = 10, horizon: int = 
     crate's; no window spans one of the recording's gaps.
     """
     trace = rec.side(side)
-    train, validation, _ = split_rows(len(trace))
+    train, validation, test = split_rows(len(trace))
     norm = Normalisation.fit(trace, *train)
     inputs = np.asarray(sorted(inputs), dtype=np.int64)
     if len(inputs) == 0:
@@ -120,7 +120,7 @@ def prepare(rec: Recording, side: str, inputs, window: int = 10, horizon: int = 
     vx, vy, _, dropped_v = windows_between_gaps(trace, *validation, window, horizon, gaps,
                                                 inputs=[int(i) for i in inputs], stride=horizon,
                                                 normalisation=norm)
-    return Prepared(side, tuple(trace.schema.names), inputs, norm, (train, validation, _),
+    return Prepared(side, tuple(trace.schema.names), inputs, norm, (train, validation, test),
                     np.ascontiguousarray(tx), np.ascontiguousarray(ty),
                     np.ascontiguousarray(vx), np.ascontiguousarray(vy),
                     data_digest(trace.data[train[0]:train[1]]), trace.rate_hz, dropped_t + dropped_v)
