@@ -224,6 +224,10 @@ def load_recording(path: str | Path, *, format: str | None = None, schema: str |
         if fmt == "npz":
             return _load_npz(p, schema, side)
         wanted: tuple[str, ...] = (side,) if side else (("operator", "robot") if fmt == "mcap" else ("operator",))
+        if fmt == "delimited" and side is None:
+            # A header of qualified names (`robot.p_x`) says which sides the file holds.
+            named = tuple(s for s in SIDES if any(h.lower().startswith(f"{s}.") for h in _header(p)))
+            wanted = named or wanted
         sides, gaps, lost = {}, {}, {}
         for s in wanted:
             if fmt == "mcap" and side is None and read_recording(p).count(f"/{s}/in") == 0:
