@@ -222,7 +222,9 @@ impl PredictorSpec {
                     field: format!("{prefix}bundle"),
                     source,
                 };
-                let found = crate::Bundle::read_metadata(bundle).map_err(at)?.sample_rate_hz;
+                let found = crate::Bundle::read_metadata(bundle)
+                    .map_err(at)?
+                    .sample_rate_hz;
                 if (found - rate_hz).abs() > 1e-6 * rate_hz {
                     return Err(at(crate::BundleError::Mismatch {
                         field: "sample_rate_hz".into(),

@@ -430,7 +430,10 @@ fn a_bundle_for_another_schema_is_refused_naming_both_schemas() {
     };
     assert_eq!(field, "schema.channels");
     assert!(expected.contains("[p_x, v_x, f_x]"), "{expected}");
-    assert!(found.contains("p_x, p_y, p_z") && found.contains("(9 channels)"), "{found}");
+    assert!(
+        found.contains("p_x, p_y, p_z") && found.contains("(9 channels)"),
+        "{found}"
+    );
 }
 
 #[test]
@@ -449,7 +452,10 @@ fn a_bundle_trained_at_another_rate_is_refused_by_the_rate_check() {
     };
     spec.check_sample_rate(500.0).unwrap();
     let err = spec.check_sample_rate(1000.0).unwrap_err().to_string();
-    assert!(err.contains("members[0].bundle") && err.contains("sample_rate_hz"), "{err}");
+    assert!(
+        err.contains("members[0].bundle") && err.contains("sample_rate_hz"),
+        "{err}"
+    );
     assert!(err.contains("1000 Hz") && err.contains("500 Hz"), "{err}");
 
     s.edit_json("bundle.json", |v| v["sample_rate_hz"] = (-1.0).into());

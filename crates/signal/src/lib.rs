@@ -119,23 +119,23 @@ mod wire;
 
 pub use formats::{
     ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, FormatError, FormatErrorKind,
-    Location, TimeUnit, TraceFormat, detect_format, read_client_server, read_delimited, read_iotactilesim, read_npy,
-    write_client_server, write_delimited, write_npy, write_paper_csv,
+    Location, TimeUnit, TraceFormat, detect_format, read_client_server, read_delimited,
+    read_iotactilesim, read_npy, write_client_server, write_delimited, write_npy, write_paper_csv,
 };
 pub use metrics::{
     ACC_RANGE_SHARE, ACC_REL_EPSILON, ACC_REL_THRESHOLD, ChannelStats, Evaluator, Metrics,
     MetricsError, MetricsReport, Z_95, evaluate,
 };
 pub use recording::{
-    EVENTS_TOPIC, JSON_ENCODING, Recorded, Recorder, RecorderOptions, Recording,
-    ReceivedTrace, RecordingCompression, RecordingError, RotatingRecorder, RotationPolicy, SAMPLE_ENCODING,
+    EVENTS_TOPIC, JSON_ENCODING, ReceivedTrace, Recorded, Recorder, RecorderOptions, Recording,
+    RecordingCompression, RecordingError, RotatingRecorder, RotationPolicy, SAMPLE_ENCODING,
     SAMPLE_SCHEMA_ENCODING, STATS_TOPIC, SampleTopic, read_recording,
 };
 pub use schema::{Axis, Channel, ChannelKind, Schema, SchemaError, Side, split_qualified};
 pub use trace::{Trace, TraceError, TracePair};
 pub use windows::{
-    Normalisation, Split, SplitFractions, SupervisedData, WindowError, WindowSpec, Windows, windows,
-    windows_between_gaps,
+    Normalisation, Split, SplitFractions, SupervisedData, WindowError, WindowSpec, Windows,
+    windows, windows_between_gaps,
 };
 pub use wire::{
     MAX_CHANNELS, PredictorId, Reject, RejectReason, SAMPLE_LAYOUT, SAMPLE_SIZE, SAMPLE_TYPE_NAME,

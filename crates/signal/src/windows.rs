@@ -313,8 +313,10 @@ pub fn windows_between_gaps(
         if gaps.get(first).is_some_and(|&g| g < start + span) {
             continue;
         }
-        kept.inputs.extend_from_slice(&all.inputs[k * iw..(k + 1) * iw]);
-        kept.targets.extend_from_slice(&all.targets[k * tw..(k + 1) * tw]);
+        kept.inputs
+            .extend_from_slice(&all.inputs[k * iw..(k + 1) * iw]);
+        kept.targets
+            .extend_from_slice(&all.targets[k * tw..(k + 1) * tw]);
         kept.target_rows.push(target_row);
     }
     let dropped = all.len() - kept.len();
@@ -412,7 +414,6 @@ pub enum WindowError {
 #[cfg(test)]
 mod tests {
     use super::*;
-
 
     #[test]
     fn no_window_spans_a_gap_and_the_dropped_are_counted() {

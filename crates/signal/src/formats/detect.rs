@@ -104,7 +104,11 @@ fn detect_bytes(head: &[u8]) -> Result<TraceFormat, FormatErrorKind> {
     if has("SF_x") && has("MP_x") && has("MV_x") {
         return Ok(TraceFormat::IoTactileSim);
     }
-    if cells.first().is_some_and(|c| c.eq_ignore_ascii_case("Timestamp")) && has("Px") && has("Fz")
+    if cells
+        .first()
+        .is_some_and(|c| c.eq_ignore_ascii_case("Timestamp"))
+        && has("Px")
+        && has("Fz")
     {
         return Ok(TraceFormat::PaperCsv);
     }
@@ -129,8 +133,14 @@ mod tests {
 
     #[test]
     fn binary_formats_are_told_apart_by_their_magic() {
-        assert_eq!(detect_bytes(b"\x89MCAP0\r\n...").ok(), Some(TraceFormat::Mcap));
-        assert_eq!(detect_bytes(b"\x93NUMPY\x01\x00").ok(), Some(TraceFormat::Npy));
+        assert_eq!(
+            detect_bytes(b"\x89MCAP0\r\n...").ok(),
+            Some(TraceFormat::Mcap)
+        );
+        assert_eq!(
+            detect_bytes(b"\x93NUMPY\x01\x00").ok(),
+            Some(TraceFormat::Npy)
+        );
         assert_eq!(detect_bytes(b"PK\x03\x04rest").ok(), Some(TraceFormat::Npz));
     }
 
@@ -140,13 +150,19 @@ mod tests {
         assert_eq!(detect_bytes(sdb).ok(), Some(TraceFormat::IoTactileSim));
         let paper = b"Timestamp,Px,Py,Pz,Vx,Vy,Vz,Fx,Fy,Fz,PacketRate\n0,1";
         assert_eq!(detect_bytes(paper).ok(), Some(TraceFormat::PaperCsv));
-        assert_eq!(detect_bytes(b"\n\ntime_s,p_x,v_x,f_x\n0,1,2,3\n").ok(), Some(TraceFormat::Delimited));
+        assert_eq!(
+            detect_bytes(b"\n\ntime_s,p_x,v_x,f_x\n0,1,2,3\n").ok(),
+            Some(TraceFormat::Delimited)
+        );
     }
 
     #[test]
     fn garbage_and_empty_files_are_refused_with_what_was_found() {
         assert!(matches!(detect_bytes(b""), Err(FormatErrorKind::Empty)));
-        assert!(matches!(detect_bytes(b"  \n \n"), Err(FormatErrorKind::Empty)));
+        assert!(matches!(
+            detect_bytes(b"  \n \n"),
+            Err(FormatErrorKind::Empty)
+        ));
         let Err(FormatErrorKind::UnknownFormat { found }) = detect_bytes(b"\x00\x01\x02\xff\xfe")
         else {
             panic!("binary garbage must be refused");

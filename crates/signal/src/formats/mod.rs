@@ -12,8 +12,8 @@ mod table;
 pub use client_server::{
     ClientServerOptions, ClockAlignment, read_client_server, write_client_server, write_paper_csv,
 };
-pub use detect::{TraceFormat, detect_format};
 pub use delimited::{DelimitedOptions, TimeUnit, read_delimited, write_delimited};
+pub use detect::{TraceFormat, detect_format};
 pub use error::{FormatError, FormatErrorKind, Location};
 pub use iotactilesim::read_iotactilesim;
 pub use npy::{read_npy, write_npy};

@@ -62,7 +62,11 @@ impl Recording {
                 gaps.push(i + 1);
                 missing += skipped;
             } else {
-                steps_ns.push(pair[1].source_time_ns.saturating_sub(pair[0].source_time_ns));
+                steps_ns.push(
+                    pair[1]
+                        .source_time_ns
+                        .saturating_sub(pair[0].source_time_ns),
+                );
             }
         }
         let rate_hz = match rate_hz {
@@ -71,7 +75,11 @@ impl Recording {
                 steps_ns.sort_unstable();
                 match steps_ns.get(steps_ns.len() / 2) {
                     Some(&step) if step > 0 => 1e9 / step as f64,
-                    _ => return Err(RecordingError::NoRate { topic: topic.topic() }),
+                    _ => {
+                        return Err(RecordingError::NoRate {
+                            topic: topic.topic(),
+                        });
+                    }
                 }
             }
         };
