@@ -182,7 +182,8 @@ def cmd_train(args) -> int:
         reads += f" (windows of {', '.join(trained.history_names)}; last sample of the rest)"
     print(f"{out / 'trained.pt'}: {args.arch} {method} on {reads}; "
           f"oracle {trained.oracle_seconds:.1f} s, training {trained.train_seconds:.1f} s, "
-          f"best val JSD {min(h['val_jsd'] for h in trained.history):.4f}")
+          f"best val JSD {min(h['val_jsd'] for h in trained.history):.4f}; "
+          f"{trained.dropped_for_gaps} windows dropped for gaps")
     if args.export:
         _export(trained, rec, args.export)
     return 0

@@ -148,6 +148,7 @@ class TrainedModel:
     # The inputs whose window the network sees (the rest: their last sample); None = all.
     history_names: list[str] | None = None
     schema: str = ""  # the side's schema as TOML (a Schema does not pickle)
+    dropped_for_gaps: int = 0  # training + validation windows cut because they spanned a gap
     rate_hz: float = 1000.0
 
 
@@ -329,5 +330,6 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig,
         input_mean=norm.mean[data.inputs], input_std=norm.std[data.inputs],
         output_mean=norm.mean, output_std=norm.std, digest=data.digest, history=history,
         schema=rec.side(side).schema.to_toml(), rate_hz=data.rate_hz,
+        dropped_for_gaps=data.dropped_for_gaps,
         train_seconds=time.perf_counter() - started - oracle_seconds, oracle_seconds=oracle_seconds,
     )
