@@ -39,7 +39,9 @@ from tactile._core import (
     TraceError,
     TracePair,
     WindowError,
+    __version__,
     chronological_split,
+    detect_format,
     evaluate_all,
     read_client_server,
     read_delimited,
@@ -52,11 +54,11 @@ from tactile._core import (
     supervised,
     tasks,
     windows,
+    windows_between_gaps,
     write_client_server,
     write_delimited,
     write_npy,
     write_paper_csv,
-    __version__,
 )
 
 __all__ = [
@@ -93,6 +95,7 @@ __all__ = [
     "TracePair",
     "WindowError",
     "chronological_split",
+    "detect_format",
     "evaluate_all",
     "read_client_server",
     "read_delimited",
@@ -105,6 +108,7 @@ __all__ = [
     "supervised",
     "tasks",
     "windows",
+    "windows_between_gaps",
     "write_client_server",
     "write_delimited",
     "write_npy",

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tactile.data import Recording
-from tactile.native import backend_report, shapley_values
+from tactile.native import shapley_values
 
 __all__ = ["SubsetTable", "agreement", "score_subsets_gp", "score_subsets_nn", "sfv_result"]
 
@@ -62,7 +62,7 @@ METRICS = ("skill", "acc_range")
 
 def _acc_range(mean_n: np.ndarray, y_n: np.ndarray, std: np.ndarray, rng99: np.ndarray) -> np.ndarray:
     """acc_range per leading batch entry, averaged over (windows, H), then over the channels
-    where it is defined (``tactile.evaluate.channel_scales``); normalised inputs."""
+    where it is defined; normalised inputs."""
     err = np.abs(mean_n - y_n) * std
     hits = (err <= 0.1 * rng99).mean(axis=(-3, -2))
     return np.nanmean(np.where(np.isnan(rng99), np.nan, hits), axis=-1)
@@ -84,13 +84,15 @@ def _score(metric: str, mean_n, y_n, std, rng99):
 
 
 def _setup(rec: Recording, side: str, window: int, horizon: int, max_windows: int):
+    from tactile._core import ChannelStats
     from tactile.train import prepare
 
-    data = prepare(rec, side, range(len(rec.sides[side].channels)), window, horizon, max_windows)
-    from tactile.evaluate import channel_scales
-
-    rng99, _ = channel_scales(data.split_raw.train)
-    return data, rng99
+    trace = rec.side(side)
+    data = prepare(rec, side, range(len(trace.schema)), window, horizon, max_windows)
+    stats = ChannelStats.from_trace(trace, *data.split[0])
+    # The training range P99 - P1 of the protocol's acc_range; undefined (NaN) on a constant channel.
+    rng99 = np.asarray(stats.p99) - np.asarray(stats.p1)
+    return data, np.where(rng99 > 0, rng99, np.nan)
 
 
 def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int = 10,
@@ -106,6 +108,7 @@ def score_subsets_gp(rec: Recording, side: str, window: int = 10, horizon: int =
     c = len(data.channels)
     full = WindowGp(range(c), c, horizon, groups=[range(c)])
     full.optimise(data.train_x, data.train_y, n_opt=n_opt, seed=seed)
+    assert full.hyper is not None, "optimise sets the hyperparameters"
     hyper = full.hyper[0]
     cond = np.unique(np.linspace(0, len(data.train_x) - 1, num=min(n_cond, len(data.train_x)))
                      .round().astype(int))
@@ -222,7 +225,6 @@ def sfv_result(table: SubsetTable, threshold: float = 0.1, min_keep: int = 6) ->
         "rule": f"phi >= {threshold}, at least the top {min_keep}",
         "scores": [float(v) for v in table.scores],
         "score_seconds": table.seconds,
-        "backend": backend_report()["sfv"],
     }
 
 

@@ -3,6 +3,7 @@
 
 mod client_server;
 mod delimited;
+mod detect;
 mod error;
 mod iotactilesim;
 mod npy;
@@ -12,6 +13,7 @@ pub use client_server::{
     ClientServerOptions, ClockAlignment, read_client_server, write_client_server, write_paper_csv,
 };
 pub use delimited::{DelimitedOptions, TimeUnit, read_delimited, write_delimited};
+pub use detect::{TraceFormat, detect_format};
 pub use error::{FormatError, FormatErrorKind, Location};
 pub use iotactilesim::read_iotactilesim;
 pub use npy::{read_npy, write_npy};
