@@ -33,7 +33,7 @@ pub fn check_prediction(mean: &[f64], variance: &[f64]) -> Result<(), PredictErr
         values
             .iter()
             .enumerate()
-            .find(|(_, &v)| {
+            .find(|&(_, &v)| {
                 if output == "mean" {
                     !v.is_finite()
                 } else {
