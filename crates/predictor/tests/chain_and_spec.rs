@@ -78,7 +78,9 @@ fn a_member_whose_prediction_is_not_finite_falls_through_and_is_counted() {
     c.predict_next(2, &mut m, &mut v).unwrap();
     assert_eq!(c.last_source(), PredictorId::Zoh);
     assert_eq!(m, [1e308, 0.0]);
-    assert!(v.iter().all(|v| v.is_finite()));
+    // The hold's own residual overflowed too: its variance is "unknown"
+    // (infinite), which is not a fault and never passes a gate.
+    assert!(v.iter().all(|v| !v.is_nan() && *v >= 0.0));
     assert_eq!(
         c.output_rejections(),
         OutputRejections {

@@ -303,9 +303,18 @@ fn an_in_topic_reads_back_in_sequence_order_with_its_gaps_counted() {
     let one = |seq: u64, v: f64| {
         Sample::real(Side::Robot, seq, 1_000_000 * seq, &[v, 2.0 * v, 0.0]).unwrap()
     };
-    // 4 before 3 (late), 3 twice, 6 and 7 lost, 10 arrives as NaN.
-    let arrivals = [(0, 0.0), (1, 1.0), (2, 2.0), (4, 4.0), (3, 3.0), (3, 3.0), (5, 5.0)];
-    let tail = [(8, 8.0), (9, 9.0), (10, f64::NAN), (11, 11.0)];
+    // 4 before 3 (late), 3 twice, 6 and 7 lost, 10 arrives as NaN (the
+    // values stay inside the one-DOF schema's 10 m position limit).
+    let arrivals = [
+        (0, 0.0),
+        (1, 1.0),
+        (2, 2.0),
+        (4, 4.0),
+        (3, 3.0),
+        (3, 3.0),
+        (5, 5.0),
+    ];
+    let tail = [(8, 8.0), (9, 9.0), (10, f64::NAN), (11, 1.5)];
     for (i, &(seq, v)) in arrivals.iter().chain(&tail).enumerate() {
         rec.write_sample(SampleTopic::RobotIn, 1_000 * i as u64, &one(seq, v))
             .unwrap();
@@ -318,7 +327,7 @@ fn an_in_topic_reads_back_in_sequence_order_with_its_gaps_counted() {
         .unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     let firsts: Vec<f64> = got.trace.rows().map(|r| r[0]).collect();
-    assert_eq!(firsts, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 8.0, 9.0, 11.0]);
+    assert_eq!(firsts, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 8.0, 9.0, 1.5]);
     assert_eq!(got.gaps, [6, 8]);
     assert_eq!((got.missing, got.duplicates, got.rejected), (3, 1, 1));
     assert_eq!(got.trace.rate_hz, 1000.0);

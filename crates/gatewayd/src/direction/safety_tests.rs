@@ -37,7 +37,7 @@ impl Predictor for Poisoned {
         if self.mean {
             mean[4] = f64::NAN;
         } else {
-            variance[7] = f64::INFINITY;
+            variance[7] = f64::NAN;
         }
         Ok(())
     }
