@@ -152,6 +152,14 @@ pub(crate) fn windows<'py>(
     window_arrays(py, w)
 }
 
+/// Inputs, targets, each window's first row, and the windows dropped for gaps.
+type GapWindows<'py> = (
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<usize>>,
+    usize,
+);
+
 /// ``windows`` with none spanning a gap: ``gaps`` are rows whose predecessor is not
 /// the previous sample (``Recording.received_trace``). Returns ``(inputs, targets,
 /// target_rows, dropped)``, ``dropped`` the windows of the stride grid cut for gaps.
@@ -169,12 +177,7 @@ pub(crate) fn windows_between_gaps<'py>(
     inputs: Option<Vec<usize>>,
     stride: usize,
     normalisation: Option<&PyNormalisation>,
-) -> PyResult<(
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray1<usize>>,
-    usize,
-)> {
+) -> PyResult<GapWindows<'py>> {
     let t = &trace.inner;
     let spec = spec(t.channels(), history, horizon, inputs, stride);
     let norm = normalisation.map(|n| &n.inner);
