@@ -2,8 +2,8 @@
 
 use proptest::prelude::*;
 use tactile_predictor::{
-    BuildError, FallbackChain, LinearExtrapolation, OutputRejections, PredictError, Predictor,
-    PredictorSpec, VarianceBound, ZeroOrderHold, build,
+    BuildError, FallbackChain, GpTarget, LinearExtrapolation, OutputRejections, PredictError,
+    Predictor, PredictorSpec, VarianceBound, ZeroOrderHold, build,
 };
 use tactile_signal::{PredictorId, Schema, Side};
 
@@ -163,6 +163,18 @@ fn unknown_fields_and_kinds_are_rejected_by_name() {
     assert!(err.to_string().contains("windw"), "{err}");
     let err = parse("kind = \"kalman\"").unwrap_err();
     assert!(err.to_string().contains("kalman"), "{err}");
+    let err = parse("kind = \"gp\"\ntarget = \"levels\"").unwrap_err();
+    assert!(err.to_string().contains("levels"), "{err}");
+    for (text, target) in [
+        ("increment", GpTarget::Increment),
+        ("level", GpTarget::Level),
+    ] {
+        let spec = parse(&format!("kind = \"gp\"\ntarget = \"{text}\"")).unwrap();
+        assert!(
+            matches!(spec, PredictorSpec::Gp(ref g) if g.target == target),
+            "{spec:?}"
+        );
+    }
 }
 
 #[test]

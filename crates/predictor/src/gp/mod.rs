@@ -346,14 +346,14 @@ impl Predictor for OnlineGpPredictor {
                 in_features = true;
             }
         }
-        let result = if in_features {
+        // A pair in the window always has its rows in the history; were one
+        // ever missing, the rebuild below recomputes the window from what is.
+        let target_of = target_of.map(|id| (id, self.pair_index(&self.state, seq)));
+        let result = if in_features || matches!(target_of, Some((_, None))) {
             let (hyper, scale) = (self.hyper.clone(), self.state.scale.clone());
             self.rebuild(hyper, scale)
-        } else if let Some(id) = target_of {
+        } else if let Some((id, Some(index))) = target_of {
             // The pair's target row changed (its features did not).
-            let index = self
-                .pair_index(&self.state, seq)
-                .expect("a pair in the window");
             Self::target_into(
                 &self.state.history,
                 self.config.target,
