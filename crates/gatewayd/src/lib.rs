@@ -96,6 +96,7 @@
 mod clock;
 mod config;
 mod counters;
+mod describe;
 mod direction;
 mod gateway;
 mod ipc;
@@ -112,6 +113,7 @@ pub use config::{
     RecordingConfig, Services, WaitStrategy,
 };
 pub use counters::{DirectionCounters, REJECT_REASONS};
+pub use describe::describe;
 pub use direction::{
     Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope, Replay,
     SafetyParams, SafetyReason, StreamParams,

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use tactile_gatewayd::{Config, Control, ExitReason, Gateway, StatsSnapshot, Summary};
+use tactile_gatewayd::{Config, Control, ExitReason, Gateway, StatsSnapshot, Summary, describe};
 
 /// The tactile edge gateway: forwards operator commands and robot force
 /// feedback over iceoryx2, substituting predictions for late or lost samples.
@@ -73,7 +73,7 @@ fn main() -> ExitCode {
     match run(&cli, &config) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("gatewayd: {e:#}");
+            eprintln!("gatewayd: {}", describe(e.as_ref()));
             ExitCode::from(EXIT_RUNTIME)
         }
     }
@@ -88,7 +88,11 @@ fn check_config(config: &Config) -> ExitCode {
         match tactile_gatewayd::build(direction) {
             Ok(predictor) => leads.push(predictor.id().label()),
             Err(e) => {
-                eprintln!("gatewayd: config {}: {e}", config.source.display());
+                eprintln!(
+                    "gatewayd: config {}: {}",
+                    config.source.display(),
+                    describe(&e)
+                );
                 return ExitCode::from(EXIT_CONFIG);
             }
         }
@@ -252,12 +256,13 @@ fn print_summary(summary: &Summary) {
     for d in &summary.stats.directions {
         println!("  {}", d.summary_line());
         for c in &d.channels {
-            if let (Some(acc), Some(rmse)) = (c.acc_range, c.rmse) {
+            if let (Some(acc), Some(rmse), Some(hold)) = (c.acc_range, c.rmse, c.hold_rmse) {
                 println!(
-                    "    {:>4}: acc_range {:5.1}%  rmse {:.3e}  ({} scored)",
+                    "    {:>4}: acc_range {:5.1}%  rmse {:.3e}  hold {:.3e}  ({} scored)",
                     c.name,
                     100.0 * acc,
                     rmse,
+                    hold,
                     c.scored
                 );
             }

@@ -20,7 +20,7 @@ use tactile_signal::MAX_CHANNELS;
 /// One direction as published on the stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.DirectionStats.v3")]
+#[type_name("tactile.DirectionStats.v4")]
 pub struct DirectionStatsWire {
     /// Side code of the stream.
     pub side: u32,
@@ -46,6 +46,8 @@ pub struct DirectionStatsWire {
     pub acc_range: [f64; MAX_CHANNELS],
     /// Online RMSE per channel (NaN before the first score).
     pub rmse: [f64; MAX_CHANNELS],
+    /// RMSE of the shadow hold on the same samples (NaN before the first score).
+    pub hold_rmse: [f64; MAX_CHANNELS],
 }
 
 /// Counters of the gateway outside its two directions.
@@ -111,7 +113,7 @@ impl GatewayCounters {
 /// The message of the iceoryx2 stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.GatewayStats.v3")]
+#[type_name("tactile.GatewayStats.v4")]
 pub struct StatsMessage {
     /// Nanoseconds since the gateway started.
     pub uptime_ns: u64,
@@ -134,6 +136,11 @@ pub struct ChannelAccuracy {
     pub acc_rel: Option<f64>,
     /// Online RMSE.
     pub rmse: Option<f64>,
+    /// RMSE of the shadow zero-order hold on the same samples: what holding
+    /// the last real sample would have scored.
+    pub hold_rmse: Option<f64>,
+    /// `rmse / hold_rmse` (below 1: the substitutes beat the hold).
+    pub rmse_vs_hold: Option<f64>,
     /// Coverage of the 95 % interval.
     pub coverage95: Option<f64>,
     /// Mean NLPD.
@@ -174,6 +181,8 @@ pub struct DirectionStats {
     pub substitution_delay_max_ns: u64,
     /// Mean online `acc_range` over scored channels.
     pub mean_acc_range: Option<f64>,
+    /// Mean of the channels' `rmse / hold_rmse`.
+    pub mean_rmse_vs_hold: Option<f64>,
     /// Per-channel scores.
     pub channels: Vec<ChannelAccuracy>,
 }
@@ -205,6 +214,8 @@ impl DirectionStats {
                 acc_range: s.acc_range(),
                 acc_rel: s.acc_rel(),
                 rmse: s.rmse(),
+                hold_rmse: s.hold_rmse(),
+                rmse_vs_hold: s.rmse_vs_hold(),
                 coverage95: s.coverage95(),
                 nlpd: s.nlpd(),
                 hits_range: s.hits_range,
@@ -225,6 +236,7 @@ impl DirectionStats {
             substitution_delay_p99_ns: m.substitution_delay_ns.value_at_quantile(0.99),
             substitution_delay_max_ns: m.substitution_delay_ns.max(),
             mean_acc_range: d.score().mean_acc_range(),
+            mean_rmse_vs_hold: d.score().mean_rmse_vs_hold(),
             channels,
         }
     }
@@ -243,11 +255,13 @@ impl DirectionStats {
             scored: [0; MAX_CHANNELS],
             acc_range: [f64::NAN; MAX_CHANNELS],
             rmse: [f64::NAN; MAX_CHANNELS],
+            hold_rmse: [f64::NAN; MAX_CHANNELS],
         };
         for (i, c) in self.channels.iter().enumerate().take(MAX_CHANNELS) {
             w.scored[i] = c.scored;
             w.acc_range[i] = c.acc_range.unwrap_or(f64::NAN);
             w.rmse[i] = c.rmse.unwrap_or(f64::NAN);
+            w.hold_rmse[i] = c.hold_rmse.unwrap_or(f64::NAN);
         }
         w
     }
@@ -258,7 +272,7 @@ impl DirectionStats {
         let c = &self.counters;
         format!(
             "{side}: rx {rx} on-time {ot} late {late} substituted {sub} (held {held}) lost {lost} dup {dup} malformed {mal} \
-             | acc_range {acc} ({scored} scored) | forward p50 {fp50:.1}us p99 {fp99:.1}us | reorder wait p99 {rp99:.1}us | substitution p50 {sp50:.1}us p99 {sp99:.1}us | {pred}",
+             | acc_range {acc} rmse/hold {vs_hold} ({scored} scored) | forward p50 {fp50:.1}us p99 {fp99:.1}us | reorder wait p99 {rp99:.1}us | substitution p50 {sp50:.1}us p99 {sp99:.1}us | {pred}",
             side = self.side,
             rx = c.received,
             ot = c.on_time,
@@ -269,6 +283,9 @@ impl DirectionStats {
             dup = c.duplicates,
             mal = c.malformed_total(),
             acc = pct(self.mean_acc_range),
+            vs_hold = self
+                .mean_rmse_vs_hold
+                .map_or("-".to_owned(), |r| format!("{r:.3}")),
             scored = c.late_scored,
             fp50 = self.forward_p50_ns as f64 / 1e3,
             fp99 = self.forward_p99_ns as f64 / 1e3,
@@ -388,13 +405,23 @@ impl StatsSnapshot {
                 );
             }
         }
-        let scores: [Score; 2] = [
+        let scores: [Score; 4] = [
             (
                 "acc_range",
                 "Online acc_range of scored substitutions",
                 |c| c.acc_range,
             ),
             ("rmse", "Online RMSE of scored substitutions", |c| c.rmse),
+            (
+                "hold_rmse",
+                "Online RMSE of the shadow hold on the same samples",
+                |c| c.hold_rmse,
+            ),
+            (
+                "rmse_vs_hold",
+                "Online RMSE of the substitutions over the shadow hold's",
+                |c| c.rmse_vs_hold,
+            ),
         ];
         for (name, help, get) in scores {
             let _ = writeln!(out, "# HELP tactile_online_{name} {help}.");

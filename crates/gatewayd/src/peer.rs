@@ -52,8 +52,10 @@ pub enum PeerError {
 /// What a peer does.
 #[derive(Debug, Clone)]
 pub struct PeerOptions {
-    /// Which side it plays.
-    pub side: Side,
+    /// The side it plays and the channels it sends (the gateway's schema
+    /// of that side): the trace's columns of those names. It receives the
+    /// other side's stream.
+    pub schema: Schema,
     /// Service names (the gateway's config).
     pub services: Services,
     /// iceoryx2 node name.
@@ -150,15 +152,22 @@ impl TraceSource {
         }
     }
 
-    /// The side's trace in its paper schema, at least `samples` long for
-    /// the simulator (a file is cycled by the caller).
-    pub fn load(&self, side: Side, samples: u64, period: Duration) -> Result<Trace, PeerError> {
+    /// The side's trace as `schema`'s columns, at least `samples` long for
+    /// the simulator (a file is cycled by the caller). The simulator and an
+    /// IoTactileSim log have the paper's nine channels; a schema of fewer
+    /// takes its view of them (a 1-DOF side is their `x` channels).
+    pub fn load(
+        &self,
+        schema: &Schema,
+        samples: u64,
+        period: Duration,
+    ) -> Result<Trace, PeerError> {
+        let side = schema.side;
         let fail = |message: String| PeerError::Trace {
             side,
             source_name: self.name(),
             message,
         };
-        let schema = Schema::paper_default(side);
         let trace = match self {
             TraceSource::Simulated { task, seed } => {
                 let config = SimConfig {
@@ -179,9 +188,9 @@ impl TraceSource {
                 } else if name.eq_ignore_ascii_case("sDB.txt") {
                     read(read_iotactilesim(path))?
                 } else if name.ends_with(".npy") {
-                    read(read_npy(path, &schema, 1.0 / period.as_secs_f64(), 0))?
+                    read(read_npy(path, schema, 1.0 / period.as_secs_f64(), 0))?
                 } else {
-                    read(read_delimited(path, &schema, &DelimitedOptions::default()))?
+                    read(read_delimited(path, schema, &DelimitedOptions::default()))?
                 }
             }
         };
@@ -191,6 +200,11 @@ impl TraceSource {
                 trace.side()
             )));
         }
+        let trace = if trace.schema.names().eq(schema.names()) {
+            trace
+        } else {
+            trace.view(schema).map_err(|e| fail(e.to_string()))?
+        };
         if trace.channels() != schema.len() || trace.is_empty() {
             return Err(fail(format!(
                 "{} samples of {} channels; the {side} schema has {}",
@@ -242,14 +256,14 @@ fn write_npy(path: &PathBuf, rows: &[[f64; 5 + MAX_CHANNELS]]) -> Result<(), Pee
 /// Plays one side: sends its trace at the real rate through the impairment
 /// into the gateway and records what the gateway forwards of the other side.
 pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
-    let schema = Schema::paper_default(opts.side);
+    let schema = &opts.schema;
     let buffer = opts.services.subscriber_buffer;
     let (node, _, _) = create_node(&opts.node_name)?;
     let (inputs, outputs) = (opts.services.input_publishers, OUTPUT_PUBLISHERS);
-    let tx = SampleSender::open(&node, opts.services.input(opts.side), buffer, inputs)?;
+    let tx = SampleSender::open(&node, opts.services.input(opts.schema.side), buffer, inputs)?;
     let rx = SampleReceiver::open(
         &node,
-        opts.services.output(opts.side.opposite()),
+        opts.services.output(opts.schema.side.opposite()),
         buffer,
         outputs,
     )?;
@@ -259,8 +273,13 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
 
     if let Some(limit) = opts.wait_for_peers {
         let start = monotonic_ns();
-        let own_out = SampleReceiver::open(&node, opts.services.output(opts.side), buffer, outputs)
-            .map(|r| r.name().to_owned())?;
+        let own_out = SampleReceiver::open(
+            &node,
+            opts.services.output(opts.schema.side),
+            buffer,
+            outputs,
+        )
+        .map(|r| r.name().to_owned())?;
         loop {
             let gateway_in = tx.subscribers(&node, buffer) >= 1;
             let gateway_out = rx.publishers(&node, buffer) >= 1;
@@ -288,7 +307,7 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
     }
 
     let period_ns = opts.period.as_nanos() as u64;
-    let trace = opts.trace.load(opts.side, opts.samples, opts.period)?;
+    let trace = opts.trace.load(schema, opts.samples, opts.period)?;
     let mut link = opts.impairment.link(opts.impairment_seed);
     let mut queue: BinaryHeap<Reverse<(u64, u64, u8)>> = BinaryHeap::new();
     let t0 = monotonic_ns() + 1_000_000;
@@ -320,9 +339,12 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
             };
             if opts.record_sent.is_some() {
                 replay_row(&trace, k, &mut values);
-                if let Ok(s) =
-                    Sample::real(opts.side, opts.start_sequence + k, gen_ns, &values[..n])
-                {
+                if let Ok(s) = Sample::real(
+                    opts.schema.side,
+                    opts.start_sequence + k,
+                    gen_ns,
+                    &values[..n],
+                ) {
                     sent_rows.push(row(&s, gen_ns));
                 }
             }
@@ -353,9 +375,12 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
             queue.pop();
             replay_row(&trace, k, &mut values);
             let gen_ns = t0 + k * period_ns;
-            let Ok(mut sample) =
-                Sample::real(opts.side, opts.start_sequence + k, gen_ns, &values[..n])
-            else {
+            let Ok(mut sample) = Sample::real(
+                opts.schema.side,
+                opts.start_sequence + k,
+                gen_ns,
+                &values[..n],
+            ) else {
                 continue;
             };
             if malformed == 1 {

@@ -9,7 +9,10 @@ use tactile_signal::MAX_CHANNELS;
 /// - RMSE `sqrt(mean((ŷ - y)²))`;
 /// - for predictions with positive variance: coverage of the 95 % interval
 ///   (`|ŷ - y| <= 1.959964 σ`) and the mean negative log predictive density
-///   `0.5 ln(2π σ²) + (ŷ - y)² / (2 σ²)`.
+///   `0.5 ln(2π σ²) + (ŷ - y)² / (2 σ²)`;
+/// - beside each substitute, the shadow zero-order hold it replaced (the
+///   last real sample forwarded before it) is scored against the same
+///   truth, so `rmse / hold_rmse < 1` says the predictor beat holding.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OnlineScore {
     range_tolerance: Vec<f64>,
@@ -27,6 +30,8 @@ pub struct ChannelScore {
     pub hits_rel: u64,
     /// Sum of squared errors.
     pub sum_squared_error: f64,
+    /// Sum of squared errors of the shadow hold on the same samples.
+    pub hold_sum_squared_error: f64,
     /// Scored substitutions that carried a positive variance.
     pub probabilistic: u64,
     /// Of those, inside the 95 % interval.
@@ -51,6 +56,16 @@ impl ChannelScore {
     pub fn rmse(&self) -> Option<f64> {
         (self.count > 0).then(|| (self.sum_squared_error / self.count as f64).sqrt())
     }
+    /// Root mean squared error of the shadow hold on the same samples.
+    pub fn hold_rmse(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.hold_sum_squared_error / self.count as f64).sqrt())
+    }
+    /// `rmse / hold_rmse`: below 1 the substitutes beat holding the last
+    /// real sample; `None` before the first score or when the hold was exact.
+    pub fn rmse_vs_hold(&self) -> Option<f64> {
+        let ratio = (self.sum_squared_error / self.hold_sum_squared_error).sqrt();
+        (self.count > 0 && ratio.is_finite()).then_some(ratio)
+    }
     /// Coverage of the 95 % interval.
     pub fn coverage95(&self) -> Option<f64> {
         (self.probabilistic > 0).then(|| self.covered95 as f64 / self.probabilistic as f64)
@@ -70,17 +85,20 @@ impl OnlineScore {
         }
     }
 
-    /// Scores one substituted sample against its late truth.
+    /// Scores one substituted sample, and the hold it replaced, against its
+    /// late truth.
     pub fn score(
         &mut self,
         predicted: &[f64; MAX_CHANNELS],
         variance: &[f64; MAX_CHANNELS],
+        hold: &[f64; MAX_CHANNELS],
         truth: &[f64],
     ) {
         for (c, acc) in self.per_channel.iter_mut().enumerate() {
             let (y_hat, y) = (predicted[c], truth[c]);
             let err = (y_hat - y).abs();
             acc.count += 1;
+            acc.hold_sum_squared_error += (hold[c] - y) * (hold[c] - y);
             acc.hits_range += u64::from(err <= self.range_tolerance[c]);
             acc.hits_rel += u64::from(err / (y.abs() + 1e-8) < 0.1);
             acc.sum_squared_error += err * err;
@@ -97,6 +115,16 @@ impl OnlineScore {
     /// Per-channel scores in schema order.
     pub fn channels(&self) -> &[ChannelScore] {
         &self.per_channel
+    }
+
+    /// Mean of [`ChannelScore::rmse_vs_hold`] over the channels that have one.
+    pub fn mean_rmse_vs_hold(&self) -> Option<f64> {
+        let ratios: Vec<f64> = self
+            .per_channel
+            .iter()
+            .filter_map(ChannelScore::rmse_vs_hold)
+            .collect();
+        (!ratios.is_empty()).then(|| ratios.iter().sum::<f64>() / ratios.len() as f64)
     }
 
     /// Mean `acc_range` over the channels that have been scored.

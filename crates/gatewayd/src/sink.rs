@@ -80,6 +80,21 @@ impl DirectionSink for Sink<'_> {
                 tracing::info!(side, sequence, "safety hold released by a real sample");
                 serde_json::json!({"event": "safety-released", "side": side, "sequence": sequence})
             }
+            DirectionEvent::Rejecting {
+                reason,
+                rejected,
+                received,
+            } => {
+                tracing::warn!(
+                    side,
+                    rejected,
+                    received,
+                    reason = %reason,
+                    "rejecting input samples: {rejected} of the last {received} ({reason})"
+                );
+                serde_json::json!({"event": "rejecting", "side": side, "reason": reason.label(),
+                    "message": reason.to_string(), "rejected": rejected, "received": received})
+            }
             DirectionEvent::PredictorReloaded { predictor } => {
                 tracing::info!(side, predictor = predictor.label(), "predictor reloaded");
                 serde_json::json!({"event": "predictor-reloaded", "side": side, "predictor": predictor.label()})

@@ -4,6 +4,7 @@
 mod harness;
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 
 use harness::{PREDICTED, REAL, Scene, last_stats, read_mcap, read_rows, samples};
 use iceoryx2::node::NodeView;
@@ -114,11 +115,14 @@ fn online_accuracy_equals_an_offline_computation_over_the_recording() {
         let out_topic = format!("/{}/out", side.name());
         // Offline: walk the recording in order; a valid input whose sequence
         // was already published as a substitute is a late truth, scored once.
-        let mut substitutes: BTreeMap<u64, Sample> = BTreeMap::new();
+        // Beside each substitute, the hold it replaced: the last real output.
+        let mut substitutes: BTreeMap<u64, (Sample, [f64; 16])> = BTreeMap::new();
+        let mut last_real = None;
         let mut scored = BTreeSet::new();
         let n = schema.len();
         let mut hits = vec![0u64; n];
         let mut sq = vec![0f64; n];
+        let mut hold_sq = vec![0f64; n];
         for m in &messages {
             if m.topic != in_topic && m.topic != out_topic {
                 continue;
@@ -126,7 +130,9 @@ fn online_accuracy_equals_an_offline_computation_over_the_recording() {
             let s = Sample::from_le_bytes(&m.data).expect("sample");
             if m.topic == out_topic {
                 if s.sample_flags().contains(SampleFlags::PREDICTED) {
-                    substitutes.insert(s.sequence, s);
+                    substitutes.insert(s.sequence, (s, last_real.unwrap_or(s.values)));
+                } else {
+                    last_real = Some(s.values);
                 }
                 continue;
             }
@@ -136,10 +142,11 @@ fn online_accuracy_equals_an_offline_computation_over_the_recording() {
             if s.validate(&schema).is_err() || outside {
                 continue;
             }
-            if let Some(sub) = substitutes.get(&s.sequence)
+            if let Some((sub, hold)) = substitutes.get(&s.sequence)
                 && scored.insert(s.sequence)
             {
                 for c in 0..n {
+                    hold_sq[c] += (hold[c] - s.values[c]).powi(2);
                     let err = (sub.values[c] - s.values[c]).abs();
                     // acc_range with the default scale: twice the schema limit.
                     hits[c] += u64::from(err <= 0.1 * (2.0 * schema.channels[c].limit));
@@ -177,6 +184,15 @@ fn online_accuracy_equals_an_offline_computation_over_the_recording() {
                 (online_rmse - offline_rmse).abs()
                     <= 1e-12 * offline_rmse.max(1e-300) * scored.len() as f64,
                 "{} {}: rmse {online_rmse} online vs {offline_rmse} offline",
+                side.name(),
+                ch.name
+            );
+            let offline_hold = (hold_sq[c] / scored.len() as f64).sqrt();
+            let online_hold = ch.hold_rmse.expect("hold_rmse");
+            assert!(
+                (online_hold - offline_hold).abs()
+                    <= 1e-12 * offline_hold.max(1e-300) * scored.len() as f64,
+                "{} {}: hold rmse {online_hold} online vs {offline_hold} offline",
                 side.name(),
                 ch.name
             );
@@ -493,4 +509,84 @@ fn bad_configs_fail_with_the_field_named_and_a_nonzero_exit() {
         .output()
         .expect("run gatewayd");
     assert!(out.status.success());
+}
+
+#[test]
+fn a_one_dof_side_refuses_a_nine_channel_bundle_naming_both_schemas_once() {
+    let scene = Scene::new("one-dof-bundle");
+    let good = std::fs::read_to_string(scene.config("event", &[])).expect("config");
+    let bundle = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/robot-fc");
+    // The robot side's chain only: the operator keeps its own.
+    let (operator, robot) = good.split_at(good.find("[robot]\n").expect("robot table"));
+    let robot = robot
+        .replace("[robot]\n", "[robot]\nschema = \"one-dof\"\n")
+        .replace(
+            "members = [{ kind = \"linear\" }, { kind = \"zoh\" }]",
+            &format!(
+                "members = [{{ kind = \"onnx\", bundle = \"{}\" }}, {{ kind = \"zoh\" }}]",
+                bundle.display()
+            ),
+        );
+    let text = format!("{operator}{robot}");
+    let path = scene.dir.join("one-dof.toml");
+    std::fs::write(&path, &text).expect("write");
+    // --check-config and a start refuse it alike, the cause said once.
+    for check in [true, false] {
+        let mut cmd = std::process::Command::new(harness::GATEWAYD);
+        if check {
+            cmd.arg("--check-config");
+        }
+        let out = cmd
+            .arg("--config")
+            .arg(&path)
+            .output()
+            .expect("run gatewayd");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let line = stderr
+            .lines()
+            .find(|l| l.starts_with("gatewayd: "))
+            .unwrap_or_else(|| panic!("no error line in {stderr}"));
+        assert_ne!(out.status.code(), Some(0), "{stderr}");
+        for part in [
+            "robot.predictor",
+            "the configured schema [p_x, v_x, f_x] (3 channels)",
+            "the bundle's schema [p_x, p_y, p_z, v_x, v_y, v_z, f_x, f_y, f_z] (9 channels)",
+        ] {
+            assert_eq!(line.matches(part).count(), 1, "`{part}` once in: {line}");
+        }
+    }
+}
+
+#[test]
+fn demo_peers_send_the_configured_schema() {
+    let scene = Scene::new("one-dof-demo");
+    let good = std::fs::read_to_string(scene.config("event", &[])).expect("config");
+    let text = good
+        .replace("[robot]\n", "[robot]\nschema = \"one-dof\"\n")
+        .replace("[operator]\n", "[operator]\nschema = \"one-dof\"\n");
+    let path = scene.dir.join("one-dof.toml");
+    std::fs::write(&path, &text).expect("write");
+    let out = std::process::Command::new(harness::GATEWAYD)
+        .args(["--demo", "--demo-duration", "2", "--config"])
+        .arg(&path)
+        .current_dir(&scene.dir)
+        .output()
+        .expect("run gatewayd");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Vec<&str> = stdout
+        .lines()
+        .filter(|l| {
+            l.trim_start().starts_with("operator: rx") || l.trim_start().starts_with("robot: rx")
+        })
+        .collect();
+    assert!(!summary.is_empty(), "{stdout}");
+    for line in summary {
+        assert!(line.contains("malformed 0 "), "{line}");
+        assert!(!line.contains("rx 0 "), "{line}");
+    }
 }

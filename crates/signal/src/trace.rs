@@ -123,6 +123,41 @@ impl Trace {
             data: self.data[range.start * c..range.end * c].to_vec(),
         })
     }
+
+    /// The columns `schema` names (by channel name), as a trace of that
+    /// schema: a 1-DOF view of a 3-DOF recording, say. The side must match
+    /// and every channel of `schema` must be one of this trace's.
+    pub fn view(&self, schema: &Schema) -> Result<Trace, TraceError> {
+        schema.validate()?;
+        if schema.side != self.side() {
+            return Err(TraceError::WrongSide {
+                expected: schema.side,
+                found: self.side(),
+            });
+        }
+        let columns = schema
+            .channels
+            .iter()
+            .map(|c| {
+                self.schema
+                    .index_of(&c.name)
+                    .ok_or_else(|| TraceError::MissingChannel {
+                        channel: c.name.clone(),
+                        have: self.schema.names().collect::<Vec<_>>().join(" "),
+                    })
+            })
+            .collect::<Result<Vec<usize>, TraceError>>()?;
+        let data = self
+            .rows()
+            .flat_map(|row| columns.iter().map(move |&c| row[c]))
+            .collect();
+        Ok(Trace {
+            schema: schema.clone(),
+            rate_hz: self.rate_hz,
+            t0_ns: self.t0_ns,
+            data,
+        })
+    }
 }
 
 /// Both sides of one recording, sample-aligned: row `i` of each side refers
@@ -210,6 +245,14 @@ pub enum TraceError {
         end: usize,
         /// Rows in the trace.
         len: usize,
+    },
+    /// A view names a channel the trace does not have.
+    #[error("channel `{channel}` is not in the trace (it has {have})")]
+    MissingChannel {
+        /// The channel asked for.
+        channel: String,
+        /// The trace's channels.
+        have: String,
     },
     /// A trace of a pair belongs to the wrong side.
     #[error("expected a {expected} trace, found a {found} trace")]

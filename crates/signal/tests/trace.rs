@@ -54,3 +54,23 @@ fn a_pair_requires_matching_sides_rates_and_lengths() {
         Err(TraceError::PairLengthMismatch { .. })
     ));
 }
+
+#[test]
+fn a_view_takes_the_named_columns_in_the_schema_order() {
+    let nine = Schema::paper_default(Side::Robot);
+    let t = Trace::new(nine, 2000.0, 7, (0..36).map(f64::from).collect()).unwrap();
+    let one = Schema::one_dof(Side::Robot);
+    let v = t.view(&one).expect("p_x v_x f_x are among the nine");
+    assert_eq!(v.schema, one);
+    assert_eq!((v.len(), v.rate_hz, v.t0_ns), (4, t.rate_hz, t.t0_ns));
+    for (i, name) in ["p_x", "v_x", "f_x"].into_iter().enumerate() {
+        assert_eq!(v.column(i), t.column_by_name(name).expect("column"));
+    }
+    // The other side, or a channel the trace lacks, is refused by name.
+    assert!(matches!(
+        t.view(&Schema::one_dof(Side::Operator)),
+        Err(TraceError::WrongSide { .. })
+    ));
+    let err = t.view(&Schema::six_dof(Side::Robot)).unwrap_err();
+    assert!(err.to_string().contains("p_roll"), "{err}");
+}

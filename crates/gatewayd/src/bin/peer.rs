@@ -111,7 +111,7 @@ fn main() -> ExitCode {
     let options = match options(&cli) {
         Ok(o) => o,
         Err(e) => {
-            eprintln!("peer: {e:#}");
+            eprintln!("peer: {}", tactile_gatewayd::describe(e.as_ref()));
             return ExitCode::from(2);
         }
     };
@@ -135,7 +135,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("peer: {e:#}");
+            eprintln!("peer: {}", tactile_gatewayd::describe(e.as_ref()));
             ExitCode::from(1)
         }
     }
@@ -168,7 +168,7 @@ fn options(cli: &Cli) -> Result<PeerOptions> {
         "--duplicate-every: must be at least 1"
     );
     Ok(PeerOptions {
-        side,
+        schema: config.direction(side).params.schema.clone(),
         services: config.services.clone(),
         node_name: cli
             .node_name

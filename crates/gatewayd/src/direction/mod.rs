@@ -95,11 +95,34 @@ pub enum DirectionEvent {
         /// The real sample's sequence.
         sequence: u64,
     },
+    /// Input samples are being rejected: sent at the first rejection, then
+    /// at most once per [`REJECT_REPORT_NS`] while rejections go on, so a
+    /// stream that is being refused (a peer on another schema, say) is
+    /// reported at once with its reason rather than only counted.
+    Rejecting {
+        /// Why the latest one was rejected.
+        reason: RejectReason,
+        /// Rejections since the previous report, this one included.
+        rejected: u64,
+        /// Samples received since the previous report.
+        received: u64,
+    },
     /// New predictors were swapped in.
     PredictorReloaded {
         /// Which predictor now leads.
         predictor: PredictorId,
     },
+}
+
+/// The shortest interval between two [`DirectionEvent::Rejecting`] reports.
+pub const REJECT_REPORT_NS: u64 = 1_000_000_000;
+
+/// Rejections since the last [`DirectionEvent::Rejecting`].
+#[derive(Debug, Default)]
+struct RejectReport {
+    last_ns: Option<u64>,
+    rejected: u64,
+    received_at_last: u64,
 }
 
 /// A direction's recent outputs, copied for a predictor that is built and
@@ -180,6 +203,9 @@ struct Session {
     /// The real sample published as `next_out − 1`, if that one was real:
     /// the reference of the next real sample's step check.
     last_real: Option<(u64, [f64; MAX_CHANNELS])>,
+    /// The last real sample forwarded in the session: what a zero-order
+    /// hold would publish at a miss, scored beside each substitute.
+    zoh: Option<[f64; MAX_CHANNELS]>,
 }
 
 /// One direction of the gateway: sequence tracking, deadlines, substitution,
@@ -216,6 +242,7 @@ pub struct Direction {
     variance: [f64; MAX_CHANNELS],
     /// The last output published, in any session: the gate's reference.
     last_output: Option<[f64; MAX_CHANNELS]>,
+    rejects: RejectReport,
 }
 
 impl std::fmt::Debug for Direction {
@@ -256,6 +283,7 @@ impl Direction {
             mean: [0.0; MAX_CHANNELS],
             variance: [0.0; MAX_CHANNELS],
             last_output: None,
+            rejects: RejectReport::default(),
             params,
         }
     }
@@ -378,16 +406,15 @@ impl Direction {
         self.metrics.counters.received += 1;
         sink.record_input(now_ns, sample);
         if let Err(reject) = sample.validate(&self.params.schema) {
-            self.metrics.counters.count_malformed(reject.reason);
+            self.reject(now_ns, reject.reason, sink);
             return;
         }
         let envelope = &self.params.safety.envelope;
         if let Some(channel) = gate::outside(envelope, sample.values(), None) {
-            self.metrics
-                .counters
-                .count_malformed(RejectReason::OutsideEnvelope {
-                    channel: channel as u8,
-                });
+            let reason = RejectReason::OutsideEnvelope {
+                channel: channel as u8,
+            };
+            self.reject(now_ns, reason, sink);
             return;
         }
         let seq = sample.sequence;
@@ -462,6 +489,27 @@ impl Direction {
         }
     }
 
+    /// Counts a rejected input and reports it when a report is due.
+    fn reject(&mut self, now_ns: u64, reason: RejectReason, sink: &mut impl DirectionSink) {
+        let counters = &mut self.metrics.counters;
+        counters.count_malformed(reason);
+        let r = &mut self.rejects;
+        r.rejected += 1;
+        if r.last_ns
+            .is_none_or(|t| now_ns.saturating_sub(t) >= REJECT_REPORT_NS)
+        {
+            let event = DirectionEvent::Rejecting {
+                reason,
+                rejected: r.rejected,
+                received: counters.received - r.received_at_last,
+            };
+            r.last_ns = Some(now_ns);
+            r.rejected = 0;
+            r.received_at_last = counters.received;
+            sink.event(now_ns, event);
+        }
+    }
+
     fn start_session(
         &mut self,
         now_ns: u64,
@@ -482,6 +530,7 @@ impl Direction {
             hold: None,
             release: None,
             last_real: None,
+            zoh: None,
         });
         self.metrics.counters.sessions += 1;
         sink.event(
@@ -509,8 +558,8 @@ impl Direction {
                 counters.late += 1;
                 counters.late_scored += 1;
                 rec.status = OutStatus::Corrected;
-                let (values, variance) = (rec.values, rec.variance);
-                self.score.score(&values, &variance, sample.values());
+                let (values, variance, hold) = (rec.values, rec.variance, rec.hold);
+                self.score.score(&values, &variance, &hold, sample.values());
                 if self.predictor.correct(seq, sample.values()).is_err() {
                     counters.predictor_errors += 1;
                 }
@@ -561,11 +610,10 @@ impl Direction {
             .map(|(_, v)| v);
         let envelope = &self.params.safety.envelope;
         if let Some(channel) = gate::outside(envelope, p.sample.values(), previous_real.as_ref()) {
-            self.metrics
-                .counters
-                .count_malformed(RejectReason::OutsideEnvelope {
-                    channel: channel as u8,
-                });
+            let reason = RejectReason::OutsideEnvelope {
+                channel: channel as u8,
+            };
+            self.reject(now_ns, reason, sink);
             self.substitute(now_ns, seq, sink);
             return;
         }
@@ -598,6 +646,7 @@ impl Direction {
         s.last_source_ns = out.source_time_ns;
         s.last_source_sequence = seq;
         s.last_real = Some((seq, p.sample.values));
+        s.zoh = Some(p.sample.values);
         s.next_out = seq + 1;
         self.emit(now_ns, &mut out, sink);
         // After publishing: the predictor's update is off the forwarding path.
@@ -606,7 +655,7 @@ impl Direction {
         self.metrics
             .residence_ns
             .saturating_record(now_ns.saturating_sub(p.arrived_ns).max(1));
-        self.outputs.store(seq, OutStatus::Real, &out);
+        self.outputs.store(seq, OutStatus::Real, &out, &out.values);
     }
 
     /// The one way out: the envelope gate, then the wire and the recording.

@@ -21,6 +21,9 @@ pub(crate) struct OutRecord {
     pub(crate) status: OutStatus,
     pub(crate) values: [f64; MAX_CHANNELS],
     pub(crate) variance: [f64; MAX_CHANNELS],
+    /// For a substitute, the shadow hold it replaced: the last real sample
+    /// forwarded before it (scored beside it when the truth arrives).
+    pub(crate) hold: [f64; MAX_CHANNELS],
 }
 
 const EMPTY_RECORD: OutRecord = OutRecord {
@@ -28,6 +31,7 @@ const EMPTY_RECORD: OutRecord = OutRecord {
     status: OutStatus::Empty,
     values: [0.0; MAX_CHANNELS],
     variance: [0.0; MAX_CHANNELS],
+    hold: [0.0; MAX_CHANNELS],
 };
 
 /// The last `len` outputs in a ring indexed by `sequence mod len`.
@@ -48,14 +52,22 @@ impl ScoreWindow {
         (sequence % self.records.len() as u64) as usize
     }
 
-    /// Remembers the output published for `sequence`.
-    pub(crate) fn store(&mut self, sequence: u64, status: OutStatus, out: &Sample) {
+    /// Remembers the output published for `sequence`; `hold` is the shadow
+    /// hold a substitute replaced (a real output is its own).
+    pub(crate) fn store(
+        &mut self,
+        sequence: u64,
+        status: OutStatus,
+        out: &Sample,
+        hold: &[f64; MAX_CHANNELS],
+    ) {
         let slot = self.slot(sequence);
         self.records[slot] = OutRecord {
             sequence,
             status,
             values: out.values,
             variance: out.variance,
+            hold: *hold,
         };
     }
 

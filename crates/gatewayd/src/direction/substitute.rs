@@ -114,6 +114,8 @@ impl Direction {
         }
         s.next_out = seq + 1;
         let s = *s;
+        // Before the emit below makes this substitute the last output.
+        let shadow = s.zoh.or(self.last_output);
         let mut out = if let Some(hold) = &s.hold {
             let (values, decayed) = hold.output(
                 seq,
@@ -147,6 +149,7 @@ impl Direction {
         };
         self.emit(now_ns, &mut out, sink);
         self.metrics.counters.substituted += 1;
-        self.outputs.store(seq, OutStatus::Substituted, &out);
+        let hold = shadow.unwrap_or(out.values);
+        self.outputs.store(seq, OutStatus::Substituted, &out, &hold);
     }
 }

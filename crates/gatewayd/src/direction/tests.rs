@@ -107,6 +107,27 @@ fn a_missing_sample_is_predicted_at_its_deadline_and_its_late_truth_scored() {
     assert!((sink.out[4].values[0] - real(4).values[0]).abs() < 1e-12);
     assert_eq!(d.metrics().counters.late_scored, 1);
     assert_eq!(d.score().channels()[0].count, 1);
+    // Beside it, the hold it replaced (sample 3) is scored: one step of
+    // the line off the truth, where the prediction was exact.
+    for c in d.score().channels() {
+        assert!((c.hold_rmse().expect("scored") - 0.01).abs() < 1e-12);
+        assert!(c.rmse_vs_hold().expect("ratio") < 1e-9);
+    }
+}
+
+#[test]
+fn the_shadow_hold_is_the_last_real_sample_even_after_several_substitutes() {
+    let mut d = direction(50);
+    // 0..4 on time; 4, 5 and 6 arrive late (after their substitutes).
+    let mut arrivals: Vec<(u64, Sample)> = (0..4).map(|k| (k * MS, real(k))).collect();
+    arrivals.extend([(9 * MS, real(4)), (9 * MS, real(5)), (9 * MS, real(6))]);
+    arrivals.extend((7..10).map(|k| (k * MS, real(k))));
+    drive(&mut d, arrivals, 10 * MS);
+    assert_eq!(d.metrics().counters.late_scored, 3);
+    // The holds of 4, 5 and 6 are all sample 3: 1, 2 and 3 steps off.
+    let expected = ((1.0 + 4.0 + 9.0) / 3.0f64).sqrt() * 0.01;
+    let c = d.score().channels()[2];
+    assert!((c.hold_rmse().expect("scored") - expected).abs() < 1e-12);
 }
 
 /// Linear extrapolation that logs the calls the direction makes.
@@ -208,6 +229,42 @@ fn an_overtaking_sample_waits_for_the_earlier_one() {
             .iter()
             .all(|s| s.sample_flags().contains(SampleFlags::REAL))
     );
+}
+
+#[test]
+fn a_stream_on_another_schema_is_reported_at_once_and_then_once_a_second() {
+    // A one-DOF direction fed the paper's nine channels: every sample is refused.
+    let mut p = params(50);
+    p.schema = Schema::one_dof(Side::Operator);
+    p.safety.envelope.truncate(3);
+    p.accuracy_range.truncate(3);
+    let mut d = Direction::new(p, Box::new(LinearExtrapolation::new(3, 32).unwrap()));
+    let arrivals = (0..2500).map(|k| (k * MS, real(k))).collect();
+    let sink = drive(&mut d, arrivals, 2500 * MS);
+    let reports: Vec<_> = sink
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            DirectionEvent::Rejecting {
+                reason,
+                rejected,
+                received,
+            } => Some((*reason, *rejected, *received)),
+            _ => None,
+        })
+        .collect();
+    let reason = RejectReason::WrongChannelCount {
+        found: 9,
+        expected: 3,
+    };
+    // The first at the first sample, then one per second with the counts
+    // since the previous report.
+    assert_eq!(
+        reports,
+        [(reason, 1, 1), (reason, 1000, 1000), (reason, 1000, 1000)]
+    );
+    assert_eq!(d.metrics().counters.malformed_total(), 2500);
+    assert!(sink.out.is_empty());
 }
 
 #[test]
