@@ -116,8 +116,11 @@ class _Lines:
 
     def _read(self, proc: subprocess.Popen) -> None:
         assert proc.stdout is not None
-        for line in proc.stdout:
-            self.lines.append(line)
+        try:
+            for line in proc.stdout:
+                self.lines.append(line)
+        except ValueError:  # the test closed the pipe: the child is gone
+            pass
 
     def wait_for(self, pattern: str, timeout: float, since: int = 0) -> re.Match:
         deadline = time.monotonic() + timeout
@@ -145,39 +148,47 @@ def test_record_train_check_and_reload_on_a_one_dof_robot(tmp_path, repo_root):
 
     # 2. A gatewayd that keeps running, its robot chain without a bundle yet.
     log = tmp_path / "live.log"
-    live = subprocess.Popen([gatewayd, "--config", str(config), "--demo", "--demo-duration", "300"],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=log.open("w"), text=True,
-                            start_new_session=True)
-    try:
-        out = _Lines(live)
-        out.wait_for(r"robot: rx [1-9].*\| zoh$", timeout=60)
-
-        # 3. Train on the recording's robot input and export the bundle.
-        rc = main(["train", "--trace", str(recordings[0]), "--side", "robot", "--arch", "fc",
-                   "--method", "gp-nn", "--epochs", "2", "--max-windows", "400", "--optimizer", "adam",
-                   "--out", str(tmp_path / "run"), "--export", str(tmp_path / "models" / "mine")])
-        assert rc == 0
-        bundle = json.loads((tmp_path / "models" / "mine" / "bundle.json").read_text())
-        assert [c["name"] for c in bundle["schema"]["channels"]] == list(CHANNELS_X)
-        assert bundle["sample_rate_hz"] == 1000
-
-        # 4. The config check builds the chain as a start would: the bundle leads.
-        check = subprocess.run([gatewayd, "--config", str(config), "--check-config"], cwd=tmp_path,
-                               capture_output=True, text=True, timeout=120)
-        assert check.returncode == 0, check.stderr
-        assert "robot -> operator with fc" in check.stdout, check.stdout
-
-        # 5. SIGHUP: the running gateway reloads and its stats show the bundle serving.
-        mark = len(out.lines)
-        os.kill(live.pid, signal.SIGHUP)
-        out.wait_for(r"robot: rx .*\| fc$", timeout=60, since=mark)
-    finally:
-        if live.poll() is None:
-            os.killpg(live.pid, signal.SIGTERM)
+    with log.open("w") as err:
+        live = subprocess.Popen([gatewayd, "--config", str(config), "--demo", "--demo-duration", "300"],
+                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=err, text=True,
+                                start_new_session=True)
         try:
-            live.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(live.pid, signal.SIGKILL)
-            live.wait()
+            _train_check_and_reload(live, gatewayd, config, recordings[0], tmp_path)
+        finally:
+            if live.poll() is None:
+                os.killpg(live.pid, signal.SIGTERM)
+            try:
+                live.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(live.pid, signal.SIGKILL)
+                live.wait()
+            assert live.stdout is not None
+            live.stdout.close()
     assert live.returncode == 0, log.read_text()[-3000:]
     assert "predictor reloaded" in log.read_text()
+
+
+def _train_check_and_reload(live: subprocess.Popen, gatewayd: str, config: Path, recording: Path,
+                            tmp_path: Path) -> None:
+    out = _Lines(live)
+    out.wait_for(r"robot: rx [1-9].*\| zoh$", timeout=60)
+
+    # 3. Train on the recording's robot input and export the bundle.
+    rc = main(["train", "--trace", str(recording), "--side", "robot", "--arch", "fc",
+               "--method", "gp-nn", "--epochs", "2", "--max-windows", "400", "--optimizer", "adam",
+               "--out", str(tmp_path / "run"), "--export", str(tmp_path / "models" / "mine")])
+    assert rc == 0
+    bundle = json.loads((tmp_path / "models" / "mine" / "bundle.json").read_text())
+    assert [c["name"] for c in bundle["schema"]["channels"]] == list(CHANNELS_X)
+    assert bundle["sample_rate_hz"] == 1000
+
+    # 4. The config check builds the chain as a start would: the bundle leads.
+    check = subprocess.run([gatewayd, "--config", str(config), "--check-config"], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=120)
+    assert check.returncode == 0, check.stderr
+    assert "robot -> operator with fc" in check.stdout, check.stdout
+
+    # 5. SIGHUP: the running gateway reloads and its stats show the bundle serving.
+    mark = len(out.lines)
+    os.kill(live.pid, signal.SIGHUP)
+    out.wait_for(r"robot: rx .*\| fc$", timeout=60, since=mark)
