@@ -15,6 +15,7 @@ help:
 	@echo "make test        everything CI checks: fmt, clippy, docs, cargo tests, the Python wheel and pytest"
 	@echo "make lint        cargo fmt --check, clippy with -D warnings, ruff and mypy over py/python"
 	@echo "make bench       criterion latency benches (cargo bench)"
+	@echo "make soak        gatewayd for DURATION s (default 3600) under loss, kills and reloads, then its checks"
 	@echo "make venv        the project virtualenv with the Python dependencies"
 	@echo "make wheel       build the tactile wheel into the virtualenv (maturin develop --release)"
 
@@ -71,6 +72,15 @@ test: venv lint doc cargo-test pytest
 .PHONY: bench
 bench:
 	cargo bench --workspace
+
+.PHONY: soak
+# The long-run check of gatewayd under faults (crates/gatewayd/examples/soak.rs;
+# not part of CI): `make soak DURATION=3600` runs an hour and writes
+# target/soak/<unix s>/summary.md.
+DURATION ?= 3600
+soak:
+	cargo build --release --locked -p tactile-gatewayd --bins --examples
+	target/release/examples/soak --duration-s $(DURATION)
 
 .PHONY: demo
 demo:

@@ -337,6 +337,14 @@ impl PyTrace {
         Ok(Self { inner })
     }
 
+    /// The columns ``schema`` names, as a trace of that schema (a 1-DOF
+    /// view of a 3-DOF trace, say); raises ``TraceError`` naming a channel
+    /// the trace lacks, or the other side.
+    fn view(&self, schema: &PySchema) -> PyResult<Self> {
+        let inner = self.inner.view(&schema.inner).map_err(errors::trace)?;
+        Ok(Self { inner })
+    }
+
     fn __len__(&self) -> usize {
         self.inner.len()
     }

@@ -591,6 +591,9 @@ impl State {
             &self.directions,
         );
         let message = snapshot.wire(&self.directions);
+        self.directions
+            .iter_mut()
+            .for_each(Direction::start_stats_interval);
         if let Ok(slot) = self.stats_publisher.loan_uninit() {
             let _ = slot.write_payload(message).send();
         }

@@ -179,6 +179,12 @@ pub struct DirectionStats {
     pub substitution_delay_p99_ns: u64,
     /// Missed deadline to substitute published, max, ns.
     pub substitution_delay_max_ns: u64,
+    /// Substitutes published since the previous snapshot.
+    pub interval_substitutions: u64,
+    /// Missed deadline to substitute published since the previous snapshot, p50, ns.
+    pub interval_substitution_delay_p50_ns: u64,
+    /// The same, p99, ns.
+    pub interval_substitution_delay_p99_ns: u64,
     /// Mean online `acc_range` over scored channels.
     pub mean_acc_range: Option<f64>,
     /// Mean of the channels' `rmse / hold_rmse`.
@@ -235,6 +241,13 @@ impl DirectionStats {
             substitution_delay_p50_ns: m.substitution_delay_ns.value_at_quantile(0.5),
             substitution_delay_p99_ns: m.substitution_delay_ns.value_at_quantile(0.99),
             substitution_delay_max_ns: m.substitution_delay_ns.max(),
+            interval_substitutions: m.interval_substitution_delay_ns.len(),
+            interval_substitution_delay_p50_ns: m
+                .interval_substitution_delay_ns
+                .value_at_quantile(0.5),
+            interval_substitution_delay_p99_ns: m
+                .interval_substitution_delay_ns
+                .value_at_quantile(0.99),
             mean_acc_range: d.score().mean_acc_range(),
             mean_rmse_vs_hold: d.score().mean_rmse_vs_hold(),
             channels,

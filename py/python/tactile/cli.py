@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile._core import Trace
+from tactile._core import TactileError, Trace
 from tactile.data import Recording
 
 __all__ = ["main"]
@@ -89,11 +89,14 @@ def cmd_simulate(args) -> int:
             raise CliError(f"--task {t!r}: expected one of all, {', '.join(TASKS)}")
     out = Path(args.out)
     for t in tasks:
-        rec = simulate(t, args.seconds, args.seed)
+        try:
+            rec = simulate(t, args.seconds, args.seed, schema=args.schema, rate_hz=args.rate)
+        except (ValueError, TactileError) as e:
+            raise CliError(f"simulate {t}: {e}") from e
         path = out / f"{t}.npz" if len(tasks) > 1 or out.suffix != ".npz" else out
         path.parent.mkdir(parents=True, exist_ok=True)
         save_recording(rec, path)
-        print(f"{path}: {len(rec)} samples, sides {', '.join(rec.sides)}")
+        print(f"{path}: {len(rec)} samples at {rec.rate_hz:g} Hz, sides {', '.join(rec.sides)}")
     return 0
 
 
@@ -295,6 +298,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--task", required=True, help="task name or 'all'")
     s.add_argument("--seconds", type=float, default=60.0)
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--rate", type=float, help="sample rate of both sides, Hz (default 1000)")
+    s.add_argument("--schema", help="the view of each side to keep: one-dof, six-dof or a schema TOML file "
+                                    "(default: the simulator's nine channels)")
     s.add_argument("--out", required=True, help="output .npz (or a directory for --task all)")
     s.set_defaults(func=cmd_simulate)
 

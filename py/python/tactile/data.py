@@ -23,6 +23,7 @@ import numpy as np
 
 from tactile._core import (
     Schema,
+    SimConfig,
     TactileError,
     Trace,
     chronological_split,
@@ -282,16 +283,19 @@ def data_digest(values: np.ndarray) -> str:
     return "sha256:" + hashlib.sha256(np.ascontiguousarray(values, dtype="<f8").tobytes()).hexdigest()
 
 
-def simulate(task: str, seconds: float = 20.0, seed: int = 0, schema: str | None = None) -> Recording:
+def simulate(task: str, seconds: float = 20.0, seed: int = 0, schema: str | None = None,
+             rate_hz: float | None = None) -> Recording:
     """Simulate one of the seven tasks (the Rust simulator), both sides.
 
     ``schema`` (``one-dof``, ``six-dof``, a TOML file) takes the view of each
     side that schema names: its channels must be among the simulator's
-    (``one-dof`` is x position, velocity and force).
+    (``one-dof`` is x position, velocity and force). ``rate_hz`` samples
+    both sides at that rate instead of the simulator's default 1 kHz.
     """
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
-    sim = _simulate(task, seconds, seed)
+    config = None if rate_hz is None else SimConfig.from_toml(f"rate-hz = {float(rate_hz)!r}")
+    sim = _simulate(task, seconds, seed, config)
     sides = {"operator": sim.operator, "robot": sim.robot}
     if schema is not None:
         sides = {s: view(t, resolve_schema(schema, s)) for s, t in sides.items()}  # type: ignore[arg-type]
@@ -299,10 +303,8 @@ def simulate(task: str, seconds: float = 20.0, seed: int = 0, schema: str | None
 
 
 def view(trace: Trace, schema: Schema) -> Trace:
-    """The columns of ``trace`` that ``schema`` names, as a trace of that schema."""
-    have = trace.schema.names
-    missing = [n for n in schema.names if n not in have]
-    if missing:
-        raise ValueError(f"schema channels {missing} are not in the trace (it has {have})")
-    cols = [have.index(n) for n in schema.names]
-    return Trace(schema, np.ascontiguousarray(trace.data[:, cols]), trace.rate_hz, trace.t0_ns)
+    """The columns of ``trace`` that ``schema`` names, as a trace of that schema (the Rust ``Trace.view``)."""
+    try:
+        return trace.view(schema)
+    except TactileError as e:
+        raise ValueError(str(e)) from e

@@ -173,6 +173,10 @@ pub struct DirectionMetrics {
     pub residence_ns: Histogram<u64>,
     /// Substitute: deadline to publication, ns.
     pub substitution_delay_ns: Histogram<u64>,
+    /// The same, since the last stats snapshot
+    /// ([`Direction::start_stats_interval`]): a long run's figures per
+    /// interval, which the cumulative histogram cannot give.
+    pub interval_substitution_delay_ns: Histogram<u64>,
     /// In-order real sample: taken from the subscriber to published, ns
     /// (measured by the gateway around [`Direction::on_sample`]).
     pub forward_ns: Histogram<u64>,
@@ -185,6 +189,7 @@ impl DirectionMetrics {
             counters: DirectionCounters::default(),
             residence_ns: hist(),
             substitution_delay_ns: hist(),
+            interval_substitution_delay_ns: hist(),
             forward_ns: hist(),
         }
     }
@@ -296,6 +301,11 @@ impl Direction {
     /// Counters and histograms.
     pub fn metrics(&self) -> &DirectionMetrics {
         &self.metrics
+    }
+
+    /// Starts a new stats interval: the interval histograms restart empty.
+    pub fn start_stats_interval(&mut self) {
+        self.metrics.interval_substitution_delay_ns.reset();
     }
 
     /// Online accuracy of the substitutions scored so far.
@@ -476,9 +486,11 @@ impl Direction {
             if deadline <= now_ns && deadline <= lost_ns {
                 self.substitute(now_ns, next, sink);
                 let published_ns = sink.clock_ns().unwrap_or(now_ns);
+                let delay = published_ns.saturating_sub(deadline).max(1);
+                self.metrics.substitution_delay_ns.saturating_record(delay);
                 self.metrics
-                    .substitution_delay_ns
-                    .saturating_record(published_ns.saturating_sub(deadline).max(1));
+                    .interval_substitution_delay_ns
+                    .saturating_record(delay);
                 self.release(now_ns, sink);
             } else if now_ns > lost_ns {
                 self.end_stream(now_ns, sink);
