@@ -5,7 +5,11 @@ use std::path::PathBuf;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use tactile_signal::{ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, TimeUnit};
+use pyo3::types::PyDict;
+use tactile_signal::{
+    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, Resample, ResampleOptions,
+    TimeUnit,
+};
 use tactile_sim::PaperCsvOptions;
 
 use crate::errors;
@@ -74,12 +78,89 @@ pub(crate) fn read_delimited(
         time_column: time_column
             .map(|c| Ok::<_, PyErr>((c, self::time_unit(time_unit)?)))
             .transpose()?,
+        resample: None,
     };
     let schema = &schema.inner;
     let inner = py
         .detach(|| tactile_signal::read_delimited(&path, schema, &options))
         .map_err(errors::format)?;
     Ok(PyTrace { inner })
+}
+
+/// ``read_delimited`` that resamples irregular time stamps onto the nominal grid
+/// instead of refusing them, and returns the gaps: ``{"trace", "gaps", "steps"}``.
+///
+/// ``resample``: ``"linear"`` or ``"hold"`` for every channel, ``None`` for each
+/// channel's kind's default (position and velocity linear, force hold). A step longer
+/// than ``max_gap_periods`` nominal periods (default 5, must be > 1) is a gap: no grid point inside it, and the
+/// first one after it is listed in ``gaps`` (rows whose predecessor is not the previous
+/// sample). ``rate_hz``: without ``time_column`` the rate of the rows (default 1000);
+/// with it the nominal rate of the grid (default: the median step). ``steps`` (``None``
+/// without a time column): ``source_rows``, ``period_ns``, ``min_step_ns``,
+/// ``max_step_ns``, ``median_step_ns``, ``irregular_steps`` (more than 1 % off the
+/// period), ``gap_steps``, ``max_gap_periods``, ``resampled`` and ``methods`` (per
+/// channel in column order; ``None`` when the stamps were uniform and taken as they are).
+#[pyfunction]
+#[pyo3(signature = (path, schema, *, delimiter = None, rate_hz = None, t0_ns = 0, time_column = None, time_unit = "ms", resample = None, max_gap_periods = None))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn read_delimited_with_gaps<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    schema: &PySchema,
+    delimiter: Option<&str>,
+    rate_hz: Option<f64>,
+    t0_ns: i64,
+    time_column: Option<String>,
+    time_unit: &str,
+    resample: Option<&str>,
+    max_gap_periods: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let method = resample
+        .map(str::parse::<Resample>)
+        .transpose()
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let options = DelimitedOptions {
+        delimiter: delimiter.map(self::delimiter).transpose()?,
+        rate_hz: rate_hz.unwrap_or(DelimitedOptions::default().rate_hz),
+        t0_ns,
+        time_column: time_column
+            .map(|c| Ok::<_, PyErr>((c, self::time_unit(time_unit)?)))
+            .transpose()?,
+        resample: Some(ResampleOptions {
+            method,
+            max_gap_periods: max_gap_periods.unwrap_or(ResampleOptions::default().max_gap_periods),
+            rate_hz,
+        }),
+    };
+    let schema = &schema.inner;
+    let read = py
+        .detach(|| tactile_signal::read_delimited_with_gaps(&path, schema, &options))
+        .map_err(errors::format)?;
+    let d = PyDict::new(py);
+    d.set_item("trace", PyTrace { inner: read.trace })?;
+    d.set_item("gaps", read.gaps)?;
+    let steps = match read.steps {
+        None => None,
+        Some(r) => {
+            let s = PyDict::new(py);
+            s.set_item("source_rows", r.source_rows)?;
+            s.set_item("period_ns", r.period_ns)?;
+            s.set_item("min_step_ns", r.min_step_ns)?;
+            s.set_item("max_step_ns", r.max_step_ns)?;
+            s.set_item("median_step_ns", r.median_step_ns)?;
+            s.set_item("irregular_steps", r.irregular_steps)?;
+            s.set_item("gap_steps", r.gap_steps)?;
+            s.set_item("max_gap_periods", r.max_gap_periods)?;
+            s.set_item("resampled", r.methods.is_some())?;
+            let methods: Option<Vec<&str>> = r
+                .methods
+                .map(|m| m.into_iter().map(Resample::name).collect());
+            s.set_item("methods", methods)?;
+            Some(s)
+        }
+    };
+    d.set_item("steps", steps)?;
+    Ok(d)
 }
 
 /// Writes ``trace`` as delimited text: header ``time_ns`` then the channel names

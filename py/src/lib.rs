@@ -55,6 +55,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(formats::read_iotactilesim, m)?)?;
     m.add_function(wrap_pyfunction!(formats::read_delimited, m)?)?;
+    m.add_function(wrap_pyfunction!(formats::read_delimited_with_gaps, m)?)?;
     m.add_function(wrap_pyfunction!(formats::write_delimited, m)?)?;
     m.add_function(wrap_pyfunction!(formats::read_npy, m)?)?;
     m.add_function(wrap_pyfunction!(formats::write_npy, m)?)?;

@@ -40,6 +40,12 @@
 //! - [`read_delimited`] / [`write_delimited`]: CSV/TSV with a header, columns
 //!   matched to the schema by name; [`read_npy`] / [`write_npy`]: `(n, C)`
 //!   float64 or float32 arrays.
+//! - [`resample`]: irregular time stamps (a middleware's "1 kHz" log with
+//!   steps from 0.7 to 2 ms) onto the grid `t_0 + k·P`, each channel by its
+//!   [`Resample`] method (default by kind: position and velocity linear,
+//!   force held), a step longer than `max_gap_periods · P` a gap with no grid
+//!   point inside it; [`read_delimited_with_gaps`] does it for a time column
+//!   when [`DelimitedOptions::resample`] is set and returns the gaps.
 //!
 //! A truncated row, a non-numeric or non-finite cell, a wrong column count,
 //! an empty or header-only file is a [`FormatError`] — never a shorter trace:
@@ -118,9 +124,11 @@ mod windows;
 mod wire;
 
 pub use formats::{
-    ClientServerOptions, ClockAlignment, DelimitedOptions, Delimiter, FormatError, FormatErrorKind,
-    Location, TimeUnit, TraceFormat, detect_format, read_client_server, read_delimited,
-    read_iotactilesim, read_npy, write_client_server, write_delimited, write_npy, write_paper_csv,
+    ClientServerOptions, ClockAlignment, DelimitedOptions, DelimitedTrace, Delimiter, FormatError,
+    FormatErrorKind, Location, Resample, ResampleError, ResampleOptions, ResampleReport, Resampled,
+    STEP_TOLERANCE, TimeUnit, TraceFormat, detect_format, read_client_server, read_delimited,
+    read_delimited_with_gaps, read_iotactilesim, read_npy, resample, write_client_server,
+    write_delimited, write_npy, write_paper_csv,
 };
 pub use metrics::{
     ACC_RANGE_SHARE, ACC_REL_EPSILON, ACC_REL_THRESHOLD, ChannelStats, Evaluator, Metrics,

@@ -6,7 +6,7 @@ p (outputs), m (test points).
 
 import os
 from collections.abc import Callable, Sequence
-from typing import Protocol, final
+from typing import Literal, Protocol, TypedDict, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +49,7 @@ __all__ = [
     "evaluate_all",
     "read_client_server",
     "read_delimited",
+    "read_delimited_with_gaps",
     "read_iotactilesim",
     "read_npy",
     "read_recording",
@@ -587,6 +588,37 @@ def read_delimited(
     time_unit: str = "ms",
 ) -> Trace:
     """A CSV/TSV with a header naming the schema's channels."""
+
+class _TimeSteps(TypedDict):
+    source_rows: int
+    period_ns: float
+    min_step_ns: float
+    max_step_ns: float
+    median_step_ns: float
+    irregular_steps: int
+    gap_steps: int
+    max_gap_periods: float
+    resampled: bool
+    methods: list[Literal["linear", "hold"]] | None
+
+class _DelimitedRead(TypedDict):
+    trace: Trace
+    gaps: list[int]
+    steps: _TimeSteps | None
+
+def read_delimited_with_gaps(
+    path: _Path,
+    schema: Schema,
+    *,
+    delimiter: str | None = None,
+    rate_hz: float | None = None,
+    t0_ns: int = 0,
+    time_column: str | None = None,
+    time_unit: str = "ms",
+    resample: Literal["linear", "hold"] | None = None,
+    max_gap_periods: float | None = None,
+) -> _DelimitedRead:
+    """``read_delimited`` resampling irregular time stamps onto the nominal grid, with the gaps."""
 
 def write_delimited(trace: Trace, path: _Path, delimiter: str = "comma") -> None: ...
 def read_npy(path: _Path, schema: Schema, rate_hz: float = 1000.0, t0_ns: int = 0) -> Trace:

@@ -30,7 +30,8 @@ def _recording(args: argparse.Namespace) -> Recording:
 
     if getattr(args, "trace", None):
         try:
-            return load_recording(args.trace, format=args.format, schema=args.schema, rate_hz=args.rate)
+            return load_recording(args.trace, format=args.format, schema=args.schema, rate_hz=args.rate,
+                                  resample=args.resample, max_gap_periods=args.max_gap_periods)
         except ValueError as e:
             raise CliError(f"--trace: {e}") from e
     task = getattr(args, "task", None)
@@ -65,7 +66,7 @@ def _channels(arg: str | None, names, option: str) -> list[int]:
 
 
 def _add_source(p: argparse.ArgumentParser, simulated: bool = True) -> None:
-    from tactile.data import FORMATS, SCHEMAS
+    from tactile.data import FORMATS, RESAMPLE, SCHEMAS
 
     g = p.add_argument_group("data")
     g.add_argument("--trace", help="a trace file: IoTactileSim sDB.txt, delimited text with a header, "
@@ -73,7 +74,14 @@ def _add_source(p: argparse.ArgumentParser, simulated: bool = True) -> None:
     g.add_argument("--format", choices=FORMATS, help="the trace's format (default: detected from its content)")
     g.add_argument("--schema", help=f"the channels: {', '.join(SCHEMAS)} or a schema TOML file "
                                     "(default: from the file's header, or its channel count)")
-    g.add_argument("--rate", type=float, help="sample rate in Hz of a file without a time column")
+    g.add_argument("--rate", type=float, help="sample rate in Hz of a file without a time column; for irregular "
+                                              "time stamps, the nominal rate of the grid (default: the median step)")
+    g.add_argument("--resample", choices=RESAMPLE,
+                   help="how irregular time stamps of a delimited file are put onto the nominal grid, for every "
+                        "channel (default: by channel kind: position and velocity linear, force hold)")
+    g.add_argument("--max-gap-periods", type=float,
+                   help="a time step longer than this many nominal periods is a gap, not interpolated across "
+                        "(default 5; must be > 1)")
     if simulated:
         g.add_argument("--task", help="simulate this task instead (see `tactile simulate --help`)")
         g.add_argument("--seconds", type=float, default=20.0, help="simulated length in s (default 20)")

@@ -28,7 +28,7 @@ from tactile._core import (
     chronological_split,
     detect_format,
     read_client_server,
-    read_delimited,
+    read_delimited_with_gaps,
     read_iotactilesim,
     read_npy,
     read_recording,
@@ -38,6 +38,7 @@ from tactile._core import simulate as _simulate
 
 __all__ = [
     "FORMATS",
+    "RESAMPLE",
     "SCHEMAS",
     "SIDES",
     "TASKS",
@@ -55,6 +56,8 @@ __all__ = [
 
 Side = Literal["operator", "robot"]
 SIDES: tuple[Side, ...] = ("operator", "robot")
+Resample = Literal["linear", "hold"]
+RESAMPLE: tuple[Resample, ...] = ("linear", "hold")
 TASKS: tuple[str, ...] = tuple(tasks())
 FORMATS = ("iotactilesim", "paper-csv", "delimited", "npy", "npz", "mcap")
 SCHEMAS = ("paper-default", "one-dof", "six-dof")
@@ -74,8 +77,12 @@ class Recording:
 
     ``gaps[side]`` are the rows whose predecessor is not the previous sample
     (lost samples of a gatewayd recording); windows never span them.
-    ``dropped`` counts, per side, the samples the reader left out (lost,
-    duplicated or rejected), for ``tactile inspect``.
+    (lost samples of a gatewayd recording, holes in the time column of a
+    resampled delimited file); windows never span them. ``lost`` counts, per
+    side, the samples the reader left out (lost, duplicated or rejected), and
+    ``steps``, per side of a delimited file with a time column, its time
+    steps and whether and how they were resampled (the signal crate's
+    report), for ``tactile inspect``.
     """
 
     name: str
@@ -83,6 +90,7 @@ class Recording:
     gaps: dict[str, list[int]] = field(default_factory=dict)
     lost: dict[str, dict[str, int]] = field(default_factory=dict)
     source: str = ""
+    steps: dict[str, dict[str, object]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.sides:
@@ -163,12 +171,13 @@ def _delimited_schema(header: list[str], side: str, path: Path) -> Schema:
                          f"for the {side} side; give --schema FILE.toml")
 
 
-def _read_side(path: Path, fmt: str, side: str, schema: Schema | None, rate_hz: float | None):
-    """One side of ``path``: ``(trace, gaps, lost)``."""
+def _read_side(path: Path, fmt: str, side: str, schema: Schema | None, rate_hz: float | None,
+               resample: Resample | None = None, max_gap_periods: float | None = None):
+    """One side of ``path``: ``(trace, gaps, lost, steps)``."""
     if fmt == "iotactilesim":
         if side != "operator":
             raise TraceFileError(f"{path}: an IoTactileSim log holds the operator side only")
-        return read_iotactilesim(path), [], {}
+        return read_iotactilesim(path), [], {}, None
     if fmt == "delimited":
         header = _header(path)
         schema = schema or _delimited_schema(header, side, path)
@@ -176,13 +185,15 @@ def _read_side(path: Path, fmt: str, side: str, schema: Schema | None, rate_hz: 
         if time is None and rate_hz is None:
             raise TraceFileError(f"{path}: line 1: no time column ({', '.join(_TIME_COLUMNS)}) in the "
                                  f"header {header}; give --rate HZ")
-        if time is not None:
-            return read_delimited(path, schema, time_column=time, time_unit=_TIME_COLUMNS[time.lower()]), [], {}
-        return read_delimited(path, schema, rate_hz=float(rate_hz or 0.0)), [], {}
+        read = read_delimited_with_gaps(path, schema, rate_hz=rate_hz, time_column=time,
+                                        time_unit=_TIME_COLUMNS[time.lower()] if time else "ms",
+                                        resample=resample, max_gap_periods=max_gap_periods)
+        steps = read["steps"]
+        return read["trace"], read["gaps"], {}, dict(steps) if steps is not None else None
     if fmt == "npy":
         data = np.load(path, mmap_mode="r")
         schema = schema or _schema_by_count(data.shape[1] if data.ndim == 2 else 1, side, path)
-        return read_npy(path, schema, rate_hz=rate_hz or 1000.0), [], {}
+        return read_npy(path, schema, rate_hz=rate_hz or 1000.0), [], {}, None
     if fmt == "mcap":
         rec = read_recording(path)
         topic = f"/{side}/in"
@@ -193,16 +204,21 @@ def _read_side(path: Path, fmt: str, side: str, schema: Schema | None, rate_hz: 
             schema = _schema_by_count(width, side, path)
         got = rec.received_trace(topic, schema, rate_hz)
         lost = {k: int(got[k]) for k in ("missing", "duplicates", "rejected")}  # type: ignore[call-overload]
-        return got["trace"], list(got["gaps"]), lost  # type: ignore[call-overload]
+        return got["trace"], list(got["gaps"]), lost, None  # type: ignore[call-overload]
     raise TraceFileError(f"{path}: format {fmt!r} has no single-file reader here")
 
 
 def load_recording(path: str | Path, *, format: str | None = None, schema: str | Schema | None = None,
-                   rate_hz: float | None = None, side: Side | None = None) -> Recording:
+                   rate_hz: float | None = None, side: Side | None = None, resample: Resample | None = None,
+                   max_gap_periods: float | None = None) -> Recording:
     """Read a trace file of any supported format (detected from its content unless ``format``).
 
     ``side`` picks one side of a two-sided file (MCAP, ``.npz``); by default
-    every side the file has is read. A Client/Server pair is given as
+    every side the file has is read. ``rate_hz`` is the rate of a file
+    without time stamps, and the nominal rate that irregular time stamps of a
+    delimited file are resampled onto (default: their median step);
+    ``resample`` (``linear``, ``hold``; default by channel kind) and
+    ``max_gap_periods`` (default 5) say how. A Client/Server pair is given as
     ``CLIENT,SERVER``. Errors are :class:`TraceFileError` (a ``ValueError``)
     naming the file, the line or record, and what was expected.
     """
@@ -228,13 +244,16 @@ def load_recording(path: str | Path, *, format: str | None = None, schema: str |
             # A header of qualified names (`robot.p_x`) says which sides the file holds.
             named = tuple(s for s in SIDES if any(h.lower().startswith(f"{s}.") for h in _header(p)))
             wanted = named or wanted
-        sides, gaps, lost = {}, {}, {}
+        sides, gaps, lost, steps = {}, {}, {}, {}
         for s in wanted:
             if fmt == "mcap" and side is None and read_recording(p).count(f"/{s}/in") == 0:
                 continue
-            trace, g, dropped = _read_side(p, fmt, s, resolve_schema(schema, s), rate_hz)
+            trace, g, dropped, timing = _read_side(p, fmt, s, resolve_schema(schema, s), rate_hz, resample,
+                                                   max_gap_periods)
             sides[s], gaps[s], lost[s] = trace, g, dropped
-        return Recording(p.stem, sides, gaps, lost, source=fmt)
+            if timing is not None:
+                steps[s] = timing
+        return Recording(p.stem, sides, gaps, lost, source=fmt, steps=steps)
     except TactileError as e:
         raise TraceFileError(str(e)) from e
     except (OSError, ValueError) as e:

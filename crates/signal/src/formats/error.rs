@@ -1,6 +1,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use super::ResampleError;
 use crate::schema::SchemaError;
 use crate::trace::TraceError;
 
@@ -118,6 +119,11 @@ pub enum FormatErrorKind {
         /// The stamp on the line before.
         previous: f64,
     },
+    /// A time stamp equals the one before it: two samples for one instant.
+    RepeatedTime {
+        /// The stamp on this line and the line before.
+        found: f64,
+    },
     /// Consecutive time stamps are further apart than allowed.
     Gap {
         /// The gap ending on this line, µs.
@@ -164,6 +170,8 @@ pub enum FormatErrorKind {
     Schema(SchemaError),
     /// The data do not form a valid trace.
     Trace(TraceError),
+    /// The resampling options are invalid.
+    Resample(ResampleError),
 }
 
 impl FormatError {
@@ -248,6 +256,10 @@ impl fmt::Display for FormatErrorKind {
                 f,
                 "time stamp {found} goes backwards from the previous {previous}"
             ),
+            K::RepeatedTime { found } => write!(
+                f,
+                "time stamp {found} repeats the previous one (expected a later time)"
+            ),
             K::Gap { found_us, max_us } => write!(
                 f,
                 "gap of {found_us} µs in the time stamps (at most {max_us} µs allowed)"
@@ -273,6 +285,7 @@ impl fmt::Display for FormatErrorKind {
             ),
             K::Schema(e) => write!(f, "{e}"),
             K::Trace(e) => write!(f, "{e}"),
+            K::Resample(e) => write!(f, "{e}"),
         }
     }
 }
