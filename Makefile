@@ -74,13 +74,13 @@ bench:
 	cargo bench --workspace
 
 .PHONY: soak
-# The long-run check of gatewayd under faults (crates/gatewayd/examples/soak.rs;
+# The long-run check of gatewayd under faults (crates/soak;
 # not part of CI): `make soak DURATION=3600` runs an hour and writes
 # target/soak/<unix s>/summary.md.
 DURATION ?= 3600
 soak:
-	cargo build --release --locked -p tactile-gatewayd --bins --examples
-	target/release/examples/soak --duration-s $(DURATION)
+	cargo build --release --locked -p tactile-gatewayd -p tactile-soak --bins
+	target/release/soak --duration-s $(DURATION)
 
 .PHONY: demo
 demo:

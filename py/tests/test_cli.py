@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from tactile.cli import main
+from tactile.data import load_recording
 
 SUBCOMMANDS = ["simulate", "import", "sfv", "train", "export", "evaluate", "report"]
 
@@ -29,6 +30,20 @@ def test_simulate_writes_both_sides(tmp_path, capsys):
                  str(tmp_path / "t.npz")]) == 0
     z = np.load(tmp_path / "t.npz")
     assert z["operator"].shape == (1000, 9) and z["robot"].shape == (1000, 9)
+
+
+def test_simulate_at_another_rate_and_schema(tmp_path, capsys):
+    out = tmp_path / "arm.npz"
+    assert main(["simulate", "--task", "horizontal-movement-fast", "--seconds", "1", "--rate", "2000",
+                 "--schema", "one-dof", "--out", str(out)]) == 0
+    rec = load_recording(out)
+    assert rec.rate_hz == 2000
+    for trace in rec.sides.values():
+        assert trace.schema.names == ["p_x", "v_x", "f_x"] and len(trace) == 2000
+    # A schema whose channels the simulator lacks is refused by name.
+    assert main(["simulate", "--task", "horizontal-movement-fast", "--seconds", "1", "--schema", "six-dof",
+                 "--out", str(out)]) == 2
+    assert "p_roll" in capsys.readouterr().err
 
 
 def test_unknown_task_names_the_option(capsys):

@@ -22,9 +22,13 @@
 //! fails. Built and run by `make soak`; by hand:
 //!
 //! ```sh
-//! cargo build --release --locked -p tactile-gatewayd --bins --examples
-//! target/release/examples/soak --duration-s 3600
+//! cargo build --release --locked -p tactile-gatewayd -p tactile-soak --bins
+//! target/release/soak --duration-s 3600
 //! ```
+//!
+//! A crate of its own, not an example of gatewayd's: an example builds with
+//! gatewayd's dev-dependencies, whose features would rebuild half the
+//! release dependency tree that `make demo` already has.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -70,7 +74,6 @@ fn main() -> Result<()> {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize()?;
     let bins = std::env::current_exe()?
         .parent()
-        .and_then(Path::parent)
         .context("locating target/<profile>")?
         .to_owned();
     let dir = cli.dir.clone().unwrap_or_else(|| {
