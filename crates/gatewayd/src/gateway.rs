@@ -347,15 +347,35 @@ impl State {
             let now = monotonic_ns();
             let known = &mut self.publishers[index];
             if *known != Some(publisher) {
-                if known.is_some() {
-                    self.publisher_changes[index] += 1;
-                    tracing::warn!(
-                        service = ports[index].rx.name(),
-                        publisher = publisher.value(),
-                        "input sample from a new publisher"
-                    );
+                // The first publisher, then every change (a restarted peer, or
+                // a second publisher interleaving): counted each time, logged
+                // and recorded on /events at the first and at powers of two, so
+                // that two publishers alternating cannot flood the log.
+                let previous = known.replace(publisher);
+                let changes = &mut self.publisher_changes[index];
+                if previous.is_some() {
+                    *changes += 1;
                 }
-                *known = Some(publisher);
+                if previous.is_none() || changes.is_power_of_two() {
+                    let side = [Side::Operator, Side::Robot][index].name();
+                    let id = publisher.value().to_string();
+                    if previous.is_some() {
+                        tracing::warn!(
+                            side,
+                            publisher = %id,
+                            changes = *changes,
+                            "input sample from a new publisher"
+                        );
+                    }
+                    if let Some(r) = &self.recording {
+                        let mut event = serde_json::json!({"event": "input-publisher", "side": side,
+                            "publisher": id, "changes": *changes, "t_ns": self.wall(now)});
+                        if let Some(p) = previous {
+                            event["previous"] = p.value().to_string().into();
+                        }
+                        r.event(self.wall(now), event);
+                    }
+                }
             }
             let (dir, mut sink) = self.sink(ports, index);
             let before = dir.metrics().counters.forwarded;
@@ -482,11 +502,15 @@ impl State {
                     Duration::from_millis(100),
                 )
                 .map_err(|e| loop_error("WaitSet wait", &e))?;
-            if matches!(
-                result,
-                WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-            ) {
-                return Ok(ExitReason::Signal);
+            match result {
+                WaitSetRunResult::TerminationRequest => return Ok(ExitReason::Signal),
+                // A SIGHUP interrupts the wait as SIGINT does; its handler has
+                // set the reload flag already, and the housekeeping below
+                // reloads. Any other interruption is a stop.
+                WaitSetRunResult::Interrupt if !control.reload.load(Ordering::Relaxed) => {
+                    return Ok(ExitReason::Signal);
+                }
+                _ => {}
             }
             if fired.get() {
                 timer.acknowledge();

@@ -256,6 +256,18 @@ fn a_peer_killed_with_sigkill_and_restarted_resumes_the_stream() {
         .collect();
     assert_eq!(resumed, (0..500).collect::<Vec<_>>());
     assert!(rows[restart..].iter().any(|r| r.flags & REAL != 0));
+    // The recording names each input's publisher: the operator's two peers.
+    let messages = read_mcap(&scene.recordings()[0], false);
+    let publishers: Vec<serde_json::Value> = messages
+        .iter()
+        .filter(|m| m.topic == "/events")
+        .map(|m| serde_json::from_slice(&m.data).expect("event JSON"))
+        .filter(|e: &serde_json::Value| e["event"] == "input-publisher" && e["side"] == "operator")
+        .collect();
+    assert_eq!(publishers.len(), 2, "{publishers:?}");
+    assert_eq!(publishers[1]["previous"], publishers[0]["publisher"]);
+    assert_ne!(publishers[1]["publisher"], publishers[0]["publisher"]);
+    assert_eq!(publishers[1]["changes"], 1);
 }
 
 #[test]
@@ -589,4 +601,26 @@ fn demo_peers_send_the_configured_schema() {
         assert!(line.contains("malformed 0 "), "{line}");
         assert!(!line.contains("rx 0 "), "{line}");
     }
+}
+
+#[test]
+fn sighup_while_the_gateway_sleeps_reloads_instead_of_stopping() {
+    // Idle (no peers), the event loop sleeps in its WaitSet: each SIGHUP
+    // interrupts that sleep, and must reload, not end the process.
+    let scene = Scene::new("sighup-idle");
+    let config = scene.config("event", &[]);
+    let mut gw = scene.gateway(&config);
+    gw.wait_for_log(&scene, "gatewayd running");
+    for _ in 0..3 {
+        let reloads = gw.log_text().matches("predictor reloaded").count();
+        gw.signal(libc::SIGHUP);
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        while gw.log_text().matches("predictor reloaded").count() < reloads + 2 {
+            assert!(std::time::Instant::now() < deadline, "no reload: {}", gw.log_text());
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
+    assert!(!gw.log_text().contains("stopped"), "{}", gw.log_text());
+    gw.signal(libc::SIGTERM);
+    gw.wait_success(&scene);
 }
