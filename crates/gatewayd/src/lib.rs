@@ -115,8 +115,8 @@ pub use config::{
 pub use counters::{DirectionCounters, REJECT_REASONS};
 pub use describe::describe;
 pub use direction::{
-    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope, Replay,
-    SafetyParams, SafetyReason, StreamParams,
+    Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope,
+    REJECT_REPORT_NS, Replay, SafetyParams, SafetyReason, StreamParams,
 };
 pub use gateway::{Control, ExitReason, Gateway, GatewayError, Summary};
 pub use ipc::{

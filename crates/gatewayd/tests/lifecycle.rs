@@ -616,7 +616,11 @@ fn sighup_while_the_gateway_sleeps_reloads_instead_of_stopping() {
         gw.signal(libc::SIGHUP);
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
         while gw.log_text().matches("predictor reloaded").count() < reloads + 2 {
-            assert!(std::time::Instant::now() < deadline, "no reload: {}", gw.log_text());
+            assert!(
+                std::time::Instant::now() < deadline,
+                "no reload: {}",
+                gw.log_text()
+            );
             std::thread::sleep(std::time::Duration::from_millis(50));
         }
     }

@@ -56,7 +56,7 @@ struct Cli {
     /// Send the gateway SIGHUP this often.
     #[arg(long, default_value_t = 60)]
     reload_every_s: u64,
-    /// Where the config, logs, recordings and summary go (default: target/soak/<unix s>).
+    /// Where the config, logs, recordings and summary go (default: `target/soak/<unix s>`).
     #[arg(long)]
     dir: Option<PathBuf>,
 }
@@ -70,8 +70,13 @@ const RESTART_JUMP: u64 = 100_000;
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    ensure!(cli.duration_s > 0 && cli.slice_s > 0, "durations must be positive");
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize()?;
+    ensure!(
+        cli.duration_s > 0 && cli.slice_s > 0,
+        "durations must be positive"
+    );
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()?;
     let bins = std::env::current_exe()?
         .parent()
         .context("locating target/<profile>")?
@@ -118,7 +123,10 @@ fn main() -> Result<()> {
         std::thread::sleep(Duration::from_millis(200));
         let t = started.elapsed().as_secs();
         if let Some(status) = gateway.try_wait()? {
-            bail!("gatewayd exited early with {status} (log: {})", dir.join("gatewayd.log").display());
+            bail!(
+                "gatewayd exited early with {status} (log: {})",
+                dir.join("gatewayd.log").display()
+            );
         }
         if t >= next_slice {
             next_slice += cli.slice_s;
@@ -155,7 +163,11 @@ fn main() -> Result<()> {
     let summary = report.summary(&cli, wall, kills, reloads, &rss);
     fs::write(dir.join("summary.md"), &summary)?;
     print!("{summary}");
-    ensure!(report.failures.is_empty(), "soak failed: {}", report.failures.join("; "));
+    ensure!(
+        report.failures.is_empty(),
+        "soak failed: {}",
+        report.failures.join("; ")
+    );
     Ok(())
 }
 
@@ -221,30 +233,57 @@ struct PeerRun {
 
 impl PeerRun {
     fn record_path(&self, dir: &Path) -> PathBuf {
-        dir.join(format!("received-by-{}-{}.npy", self.side.name(), self.generation))
+        dir.join(format!(
+            "received-by-{}-{}.npy",
+            self.side.name(),
+            self.generation
+        ))
     }
 
-    fn spawn(&mut self, bins: &Path, config: &Path, impairment: &Path, dir: &Path, samples: u64) -> Result<()> {
+    fn spawn(
+        &mut self,
+        bins: &Path,
+        config: &Path,
+        impairment: &Path,
+        dir: &Path,
+        samples: u64,
+    ) -> Result<()> {
         if self.child.is_some() {
             // A new peer: new sequence numbers, past the resync gap.
             self.generation += 1;
-            self.start_sequence +=
-                self.started.elapsed().as_millis() as u64 + RESTART_JUMP;
+            self.start_sequence += self.started.elapsed().as_millis() as u64 + RESTART_JUMP;
         }
         self.started = Instant::now();
-        let log = fs::File::create(dir.join(format!("peer-{}-{}.log", self.side.name(), self.generation)))?;
+        let log = fs::File::create(dir.join(format!(
+            "peer-{}-{}.log",
+            self.side.name(),
+            self.generation
+        )))?;
         let child = Command::new(bins.join("peer"))
             .arg("--config")
             .arg(config)
             .args(["--side", self.side.name()])
             .args(["--samples", &samples.to_string()])
             .args(["--start-sequence", &self.start_sequence.to_string()])
-            .args(["--seed", &(u64::from(self.generation) * 2 + self.side.as_u8() as u64).to_string()])
+            .args([
+                "--seed",
+                &(u64::from(self.generation) * 2 + self.side.as_u8() as u64).to_string(),
+            ])
             .args(["--trace", "sim:TappingMaxStiffnessZ", "--trace-seed", "7"])
             .arg("--impairment")
             .arg(impairment)
-            .args(["--malformed-every", "997", "--wait-for-peers-s", "60", "--linger-ms", "1000"])
-            .args(["--node-name", &format!("soak-{}-{}", self.side.name(), self.generation)])
+            .args([
+                "--malformed-every",
+                "997",
+                "--wait-for-peers-s",
+                "60",
+                "--linger-ms",
+                "1000",
+            ])
+            .args([
+                "--node-name",
+                &format!("soak-{}-{}", self.side.name(), self.generation),
+            ])
             .arg("--record")
             .arg(self.record_path(dir))
             .stdout(log.try_clone()?)
@@ -262,7 +301,9 @@ impl PeerRun {
     }
 
     fn finish(&mut self) -> Result<()> {
-        let Some(child) = &mut self.child else { return Ok(()) };
+        let Some(child) = &mut self.child else {
+            return Ok(());
+        };
         let deadline = Instant::now() + Duration::from_secs(20);
         while child.try_wait()?.is_none() {
             if Instant::now() > deadline {
@@ -338,7 +379,8 @@ fn check_recordings(dir: &Path, report: &mut Report) -> Result<()> {
                     if !v.is_finite() {
                         report.non_finite += 1;
                     } else if v.abs() > BOUND[kind]
-                        || last[i].is_some_and(|(_, p)| (v - p[c]).abs() > STEP[kind] * (1.0 + 1e-12))
+                        || last[i]
+                            .is_some_and(|(_, p)| (v - p[c]).abs() > STEP[kind] * (1.0 + 1e-12))
                     {
                         report.outside += 1;
                     }
@@ -353,8 +395,14 @@ fn check_recordings(dir: &Path, report: &mut Report) -> Result<()> {
                     uptime,
                     d["side"].as_str().unwrap_or("?").to_owned(),
                     d["interval_substitutions"].as_u64().unwrap_or(0),
-                    d["interval_substitution_delay_p50_ns"].as_f64().unwrap_or(f64::NAN) / 1e3,
-                    d["interval_substitution_delay_p99_ns"].as_f64().unwrap_or(f64::NAN) / 1e3,
+                    d["interval_substitution_delay_p50_ns"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN)
+                        / 1e3,
+                    d["interval_substitution_delay_p99_ns"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN)
+                        / 1e3,
                 ));
             }
         }
@@ -390,29 +438,50 @@ fn check_received(path: &Path, stream: Side, report: &mut Report) -> Result<()> 
             _ => {}
         }
         if row[5..].iter().any(|v| !v.is_finite()) {
-            report.failures.push(format!("{}: a non-finite value at {seq}", path.display()));
+            report
+                .failures
+                .push(format!("{}: a non-finite value at {seq}", path.display()));
         }
         last = Some(seq);
     }
-    report.received.push((path.display().to_string(), n, sessions));
+    report
+        .received
+        .push((path.display().to_string(), n, sessions));
     Ok(())
 }
 
 impl Report {
-    fn summary(&self, cli: &Cli, wall: Duration, kills: usize, reloads: usize, rss: &[(u64, u64)]) -> String {
+    fn summary(
+        &self,
+        cli: &Cli,
+        wall: Duration,
+        kills: usize,
+        reloads: usize,
+        rss: &[(u64, u64)],
+    ) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "# gatewayd soak: {} s at 1 kHz per direction\n", cli.duration_s);
+        let _ = writeln!(
+            s,
+            "# gatewayd soak: {} s at 1 kHz per direction\n",
+            cli.duration_s
+        );
         let _ = writeln!(
             s,
             "Wall {:.0} s; {kills} peer kills (SIGKILL, restarted on new sequence numbers), {reloads} SIGHUP reloads; \
              impairment: 30 % loss in bursts, jitter 1.2 ms, 1 % reordered, 1 % duplicated, every 997th sample malformed.\n",
             wall.as_secs_f64()
         );
-        let _ = writeln!(s, "| output topic | published | predicted | sessions |\n| --- | ---: | ---: | ---: |");
+        let _ = writeln!(
+            s,
+            "| output topic | published | predicted | sessions |\n| --- | ---: | ---: | ---: |"
+        );
         for (topic, (n, p, sessions)) in &self.published {
             let _ = writeln!(s, "| /{topic}/out | {n} | {p} | {sessions} |");
         }
-        let _ = writeln!(s, "\n| receiver record | rows | sessions |\n| --- | ---: | ---: |");
+        let _ = writeln!(
+            s,
+            "\n| receiver record | rows | sessions |\n| --- | ---: | ---: |"
+        );
         for (path, n, sessions) in &self.received {
             let _ = writeln!(s, "| {path} | {n} | {sessions} |");
         }
@@ -421,7 +490,10 @@ impl Report {
             "\nNon-finite output values: {}; outside the envelope: {}.\n",
             self.non_finite, self.outside
         );
-        let _ = writeln!(s, "| uptime s | side | substitutes | p50 µs | p99 µs |\n| ---: | --- | ---: | ---: | ---: |");
+        let _ = writeln!(
+            s,
+            "| uptime s | side | substitutes | p50 µs | p99 µs |\n| ---: | --- | ---: | ---: | ---: |"
+        );
         for (t, side, n, p50, p99) in &self.slices {
             let _ = writeln!(s, "| {t:.0} | {side} | {n} | {p50:.1} | {p99:.1} |");
         }
@@ -439,7 +511,11 @@ impl Report {
         let _ = writeln!(
             s,
             "\nChecks: {}",
-            if self.failures.is_empty() { "all passed".to_owned() } else { self.failures.join("; ") }
+            if self.failures.is_empty() {
+                "all passed".to_owned()
+            } else {
+                self.failures.join("; ")
+            }
         );
         s
     }
