@@ -59,6 +59,9 @@ struct Cli {
     /// Where the config, logs, recordings and summary go (default: `target/soak/<unix s>`).
     #[arg(long)]
     dir: Option<PathBuf>,
+    /// Only check the recordings of an earlier run in `--dir`.
+    #[arg(long, requires = "dir")]
+    check_only: bool,
 }
 
 /// The output envelope the soak configures (both sides, from edge.toml):
@@ -87,6 +90,17 @@ fn main() -> Result<()> {
             .map_or(0, |d| d.as_secs());
         repo.join("target/soak").join(now.to_string())
     });
+    if cli.check_only {
+        let mut report = Report::default();
+        check_recordings(&dir.join("recordings"), &mut report)?;
+        print!("{}", report.checks());
+        ensure!(
+            report.failures.is_empty(),
+            "soak failed: {}",
+            report.failures.join("; ")
+        );
+        return Ok(());
+    }
     fs::create_dir_all(&dir)?;
     let name = format!("soak{}", std::process::id());
     let config = write_config(&repo, &dir, &name, cli.slice_s)?;
@@ -342,6 +356,10 @@ struct Report {
     slices: Vec<(f64, String, u64, f64, f64)>,
     outside: u64,
     non_finite: u64,
+    /// Per output topic: (log time, sequence) of every output, for the gaps.
+    times: [Vec<(u64, u64)>; 2],
+    /// Log times of the `predictor-reloaded` events (one per direction and reload).
+    reloads: Vec<u64>,
 }
 
 /// Walks every recording file in order: each output topic's sequence numbers
@@ -386,6 +404,12 @@ fn check_recordings(dir: &Path, report: &mut Report) -> Result<()> {
                     }
                 }
                 last[i] = Some((s.sequence, s.values));
+                report.times[i].push((r.log_time_ns, s.sequence));
+            }
+        }
+        for e in &rec.events {
+            if e.value["event"] == "predictor-reloaded" {
+                report.reloads.push(e.log_time_ns);
             }
         }
         for st in &rec.stats {
@@ -450,7 +474,78 @@ fn check_received(path: &Path, stream: Side, report: &mut Report) -> Result<()> 
     Ok(())
 }
 
+/// Longest gap between consecutive outputs of one session (ms): within
+/// 100 ms of a predictor swap, and elsewhere, with the p99 of all gaps.
+fn forwarding_gaps(times: &[(u64, u64)], reloads: &[u64]) -> (f64, f64, f64) {
+    const NEAR_NS: u64 = 100_000_000;
+    let (mut near, mut far, mut all) = (0u64, 0u64, Vec::with_capacity(times.len()));
+    for w in times.windows(2) {
+        let ((t0, q0), (t1, q1)) = (w[0], w[1]);
+        if q1 != q0 + 1 {
+            continue; // a new session: the silence of a killed peer, not a stall
+        }
+        let gap = t1.saturating_sub(t0);
+        all.push(gap);
+        let i = reloads.partition_point(|&r| r + NEAR_NS < t0);
+        if reloads.get(i).is_some_and(|&r| r <= t1 + NEAR_NS) {
+            near = near.max(gap);
+        } else {
+            far = far.max(gap);
+        }
+    }
+    all.sort_unstable();
+    let p99 = all.get(all.len() * 99 / 100).copied().unwrap_or(0);
+    (near as f64 / 1e6, far as f64 / 1e6, p99 as f64 / 1e6)
+}
+
 impl Report {
+    /// The checks and figures that come from the recordings alone.
+    fn checks(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "| output topic | published | predicted | sessions |\n| --- | ---: | ---: | ---: |"
+        );
+        for (topic, (n, p, sessions)) in &self.published {
+            let _ = writeln!(s, "| /{topic}/out | {n} | {p} | {sessions} |");
+        }
+        let _ = writeln!(
+            s,
+            "\nNon-finite output values: {}; outside the envelope: {}.\n",
+            self.non_finite, self.outside
+        );
+        let mut reloads = self.reloads.clone();
+        reloads.sort_unstable();
+        let _ = writeln!(
+            s,
+            "Forwarding gaps between consecutive outputs of a session, ms ({} predictor swaps):\n\n\
+             | output topic | longest within 100 ms of a swap | longest elsewhere | p99 |\n\
+             | --- | ---: | ---: | ---: |",
+            reloads.len()
+        );
+        for (i, side) in ["operator", "robot"].into_iter().enumerate() {
+            let (near, far, p99) = forwarding_gaps(&self.times[i], &reloads);
+            let _ = writeln!(s, "| /{side}/out | {near:.2} | {far:.2} | {p99:.2} |");
+        }
+        let _ = writeln!(
+            s,
+            "\n| uptime s | side | substitutes | p50 µs | p99 µs |\n| ---: | --- | ---: | ---: | ---: |"
+        );
+        for (t, side, n, p50, p99) in &self.slices {
+            let _ = writeln!(s, "| {t:.0} | {side} | {n} | {p50:.1} | {p99:.1} |");
+        }
+        let _ = writeln!(
+            s,
+            "\nChecks: {}",
+            if self.failures.is_empty() {
+                "all passed".to_owned()
+            } else {
+                self.failures.join("; ")
+            }
+        );
+        s
+    }
+
     fn summary(
         &self,
         cli: &Cli,
@@ -473,29 +568,10 @@ impl Report {
         );
         let _ = writeln!(
             s,
-            "| output topic | published | predicted | sessions |\n| --- | ---: | ---: | ---: |"
-        );
-        for (topic, (n, p, sessions)) in &self.published {
-            let _ = writeln!(s, "| /{topic}/out | {n} | {p} | {sessions} |");
-        }
-        let _ = writeln!(
-            s,
-            "\n| receiver record | rows | sessions |\n| --- | ---: | ---: |"
+            "| receiver record | rows | sessions |\n| --- | ---: | ---: |"
         );
         for (path, n, sessions) in &self.received {
             let _ = writeln!(s, "| {path} | {n} | {sessions} |");
-        }
-        let _ = writeln!(
-            s,
-            "\nNon-finite output values: {}; outside the envelope: {}.\n",
-            self.non_finite, self.outside
-        );
-        let _ = writeln!(
-            s,
-            "| uptime s | side | substitutes | p50 µs | p99 µs |\n| ---: | --- | ---: | ---: | ---: |"
-        );
-        for (t, side, n, p50, p99) in &self.slices {
-            let _ = writeln!(s, "| {t:.0} | {side} | {n} | {p50:.1} | {p99:.1} |");
         }
         let _ = writeln!(s, "\n| t s | gatewayd RSS MiB |\n| ---: | ---: |");
         for (t, kib) in rss {
@@ -508,15 +584,8 @@ impl Report {
                 (last.1 as f64 - first.1 as f64) / 1024.0
             );
         }
-        let _ = writeln!(
-            s,
-            "\nChecks: {}",
-            if self.failures.is_empty() {
-                "all passed".to_owned()
-            } else {
-                self.failures.join("; ")
-            }
-        );
+        let _ = writeln!(s);
+        s.push_str(&self.checks());
         s
     }
 }
