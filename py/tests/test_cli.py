@@ -76,3 +76,17 @@ def test_export_without_a_trained_model_names_the_directory(tmp_path, capsys):
     assert main(["export", "--model", str(tmp_path), "--task", "tapping-max-stiffness-z",
                  "--out", str(tmp_path / "b")]) == 2
     assert str(tmp_path) in capsys.readouterr().err
+
+
+def test_lefo_on_a_recording_with_gaps_is_refused_with_the_way_out(tmp_path, capsys):
+    # Both sides, one 20 ms hole in the time stamps: a gap on each side.
+    t = [k * 1e-3 for k in range(400)] + [0.42 + k * 1e-3 for k in range(400)]
+    names = [f"{s}.{c}" for s in ("operator", "robot") for c in ("p_x", "v_x", "f_x")]
+    lines = ["time_s," + ",".join(names)]
+    lines += [f"{x}," + ",".join(f"{0.01 * i * x:.6f}" for i in range(6)) for x in t]
+    path = tmp_path / "two-sided.csv"
+    path.write_text("\n".join(lines) + "\n")
+    assert main(["train", "--trace", str(path), "--side", "robot", "--method", "lefo", "--epochs", "1",
+                 "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "gap-free" in err and "gp-nn" in err, err

@@ -177,8 +177,13 @@ def cmd_train(args) -> int:
                       checkpoint_dir=Path(args.out) / "checkpoints",
                       command="tactile " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
     if method in ("lefo", "lefo-sfv"):
-        from tactile.lefo import train_lefo
+        from tactile.lefo import require_aligned, train_lefo
 
+        try:
+            require_aligned(rec)
+        except ValueError as e:
+            raise CliError(f"{e}; a recording with lost samples trains --method gp-nn or gp-sfv "
+                           "(windows are cut at gaps), LeFo needs a trace of both sides") from e
         trained = train_lefo(rec, args.side, cfg, own_inputs=inputs if method == "lefo-sfv" else None)
     else:
         # GP+SFV reads every channel's last sample and the selected channels' windows.

@@ -37,7 +37,7 @@ from tactile._core import Normalisation, windows
 from tactile.data import Recording, data_digest, split_rows
 from tactile.oracle import WindowGp
 
-__all__ = ["KSG_K", "ksg_mi", "lefo_windows", "soft_ksg_mi", "train_lefo"]
+__all__ = ["KSG_K", "ksg_mi", "lefo_windows", "require_aligned", "soft_ksg_mi", "train_lefo"]
 
 KSG_K = 11
 SENSOR_VAR = 1e-4
@@ -95,7 +95,7 @@ def _inputs(rec: Recording, side: str, inputs_by_side: dict | None):
     return picked
 
 
-def _aligned(rec: Recording) -> None:
+def require_aligned(rec: Recording) -> None:
     """LeFo reads both sides' windows at once: their rows must be the same instants."""
     lengths = {s: len(t) for s, t in rec.sides.items()}
     if len(set(lengths.values())) > 1 or any(rec.gaps_of(s) for s in rec.sides):
@@ -144,7 +144,7 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     history_pos = [p for p, (s, i) in enumerate(picked) if (ks := keep[s]) is None or i in ks]
     if not history_pos:
         raise ValueError("LeFo needs at least one input channel with its window")
-    _aligned(rec)
+    require_aligned(rec)
     train, validation, _ = split_rows(len(rec))
     w, hz = config.window, config.horizon
     tx, ty, norms = _side_windows(rec, picked, train, w, hz, 1)
