@@ -13,6 +13,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
 use crate::direction::{Direction, Replay};
+use crate::service::ServiceManager;
 use crate::sink::Sink;
 use tactile_signal::Side;
 
@@ -153,6 +154,7 @@ struct State {
     publishers: [Option<UniquePublisherId>; 2],
     publisher_changes: [u64; 2],
     stale_nodes_cleaned: u64,
+    service: ServiceManager,
 }
 
 impl std::fmt::Debug for Gateway {
@@ -241,6 +243,7 @@ impl Gateway {
                 publishers: [None; 2],
                 publisher_changes: [0; 2],
                 stale_nodes_cleaned,
+                service: ServiceManager::from_env(),
             },
         })
     }
@@ -272,14 +275,19 @@ impl Gateway {
         on_stats: &mut dyn FnMut(&StatsSnapshot),
     ) -> Result<ExitReason, GatewayError> {
         let mut house = Housekeeping::new(&self.state.config);
-        match self.state.config.wait {
+        // Services are up and the predictors built (bundles loaded, their
+        // golden cases replayed) by `start`: from here the gateway serves.
+        self.state.service.ready();
+        let reason = match self.state.config.wait {
             WaitStrategy::Spin => self
                 .state
                 .run_spin(&self.ports, control, &mut house, on_stats),
             WaitStrategy::Event => self
                 .state
                 .run_event(&self.ports, control, &mut house, on_stats),
-        }
+        };
+        self.state.service.stopping();
+        reason
     }
 
     /// Publishes and records the final statistics, finishes the recording and
@@ -556,8 +564,10 @@ impl State {
                 "forwarding goes on without a recording (recording.on-failure = \"keep-forwarding\")"
             );
         }
+        self.service.tick(now);
         if control.reload.swap(false, Ordering::Relaxed) {
             tracing::info!("SIGHUP: rebuilding predictors");
+            self.service.reloading();
             let replays = [self.directions[0].replay(), self.directions[1].replay()];
             house.reload = Some(spawn_reload(&self.config, replays));
         }
@@ -572,11 +582,13 @@ impl State {
                     // Dropping a GP waits for its refit thread: not here.
                     std::thread::spawn(move || drop(old));
                     house.reload = None;
+                    self.service.ready();
                 }
                 Ok(Err(e)) => {
                     tracing::error!("reload failed, keeping the running predictors: {e}");
                     self.reload_failures += 1;
                     house.reload = None;
+                    self.service.ready();
                 }
                 Err(TryRecvError::Empty) => {}
                 Err(TryRecvError::Disconnected) => {
@@ -591,6 +603,7 @@ impl State {
                         "reload thread panicked, keeping the running predictors: {why}"
                     );
                     self.reload_failures += 1;
+                    self.service.ready();
                 }
             }
         }

@@ -105,6 +105,7 @@ mod peer;
 mod predictors;
 mod record;
 mod score;
+mod service;
 mod sink;
 
 pub use clock::{DeadlineTimer, monotonic_ns, wall_ns};

@@ -20,7 +20,7 @@ use tactile_gatewayd::{Config, Control, ExitReason, Gateway, StatsSnapshot, Summ
 /// Exit codes: 0 clean shutdown or valid config; 1 runtime failure;
 /// 2 invalid command line or configuration.
 #[derive(Debug, Parser)]
-#[command(version, about, long_about = None)]
+#[command(version, about, long_about = None, after_help = EXIT_CODES)]
 struct Cli {
     /// The gateway configuration (see the commented edge.toml).
     #[arg(long, value_name = "FILE")]
@@ -35,21 +35,44 @@ struct Cli {
     /// Override the demo's duration, in seconds.
     #[arg(long, value_name = "SECONDS", requires = "demo")]
     demo_duration: Option<f64>,
+    /// Log lines as human-readable text or as one JSON object per line (for
+    /// journald or a log shipper); the level comes from RUST_LOG (default info).
+    #[arg(long, value_enum, default_value_t = LogFormat::Text)]
+    log_format: LogFormat,
 }
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum LogFormat {
+    Text,
+    Json,
+}
+
+const EXIT_CODES: &str = "Exit codes:
+  0  clean shutdown (SIGINT, SIGTERM, the demo's end), or --check-config found the configuration valid
+  1  runtime failure: iceoryx2, the recording (with recording.on-failure = \"exit\"), a demo peer
+  2  invalid command line or configuration, a predictor or bundle that cannot be built included
+
+Signals: SIGTERM and SIGINT stop (the output ends in the safe state); SIGHUP rebuilds the
+predictors (bundles re-read from disk) without interrupting the streams.";
 
 const EXIT_RUNTIME: u8 = 1;
 const EXIT_CONFIG: u8 = 2;
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
+    let cli = Cli::try_parse();
+    let log = tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
-    let cli = match Cli::try_parse() {
+        .with_writer(std::io::stderr);
+    match cli.as_ref().map(|c| c.log_format) {
+        Ok(LogFormat::Json) => log.json().init(),
+        _ => log
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+            .init(),
+    }
+    let cli = match cli {
         Ok(cli) => cli,
         Err(e) => {
             let _ = e.print();

@@ -128,6 +128,16 @@ log-interval-s = 1
         )
     }
 
+    /// A gateway with extra arguments and environment variables.
+    pub fn gateway_with(&self, config: &Path, args: &[&str], env: &[(&str, &Path)]) -> Proc {
+        let mut cmd = Command::new(GATEWAYD);
+        cmd.arg("--config").arg(config).args(args);
+        for (key, value) in env {
+            cmd.env(key, value);
+        }
+        Proc::spawn("gatewayd", &mut cmd, &self.dir.join("gatewayd.log"))
+    }
+
     pub fn peer(&self, config: &Path, side: &str, args: &[&str]) -> Proc {
         Proc::spawn(
             side,
