@@ -13,6 +13,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
 use crate::direction::{Direction, Replay};
+use crate::realtime;
 use crate::service::ServiceManager;
 use crate::sink::Sink;
 use tactile_signal::Side;
@@ -173,6 +174,10 @@ fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], ChainError> {
 impl Gateway {
     /// Opens every resource; nothing is forwarded until [`Gateway::run`].
     pub fn start(config: &Config) -> Result<Gateway, GatewayError> {
+        // Threads created from here on (the GP's refit thread, the recorder,
+        // the metrics server) inherit the worker CPUs; `run` moves the
+        // forwarding loop to its own.
+        realtime::pin_current_thread(&config.realtime.worker_cpus, "gateway's workers");
         let [op, rb] = build_pair(config)?;
         let (node, stale_nodes_cleaned, failed) = create_node(&config.node_name)?;
         // Installs iceoryx2's SIGINT/SIGTERM handler now rather than at the
@@ -275,6 +280,7 @@ impl Gateway {
         on_stats: &mut dyn FnMut(&StatsSnapshot),
     ) -> Result<ExitReason, GatewayError> {
         let mut house = Housekeeping::new(&self.state.config);
+        realtime::enter_forwarding_thread(&self.state.config.realtime);
         // Services are up and the predictors built (bundles loaded, their
         // golden cases replayed) by `start`: from here the gateway serves.
         self.state.service.ready();
@@ -580,7 +586,11 @@ impl State {
                         old.push(dir.swap_predictor(p, &replays[i], now, &mut sink));
                     }
                     // Dropping a GP waits for its refit thread: not here.
-                    std::thread::spawn(move || drop(old));
+                    let workers = self.config.realtime.worker_cpus.clone();
+                    std::thread::spawn(move || {
+                        realtime::pin_current_thread(&workers, "predictor drop thread");
+                        drop(old);
+                    });
                     house.reload = None;
                     self.service.ready();
                 }
@@ -673,6 +683,7 @@ fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
     let (tx, rx) = std::sync::mpsc::channel();
     let config = config.clone();
     let thread = std::thread::spawn(move || {
+        realtime::pin_current_thread(&config.realtime.worker_cpus, "reload thread");
         let built = build_pair(&config).map(|mut pair| {
             for (p, r) in pair.iter_mut().zip(&replays) {
                 r.feed(p.as_mut());

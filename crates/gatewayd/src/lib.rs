@@ -87,8 +87,9 @@
 //! `peer` plays the operator or the robot ([`run_peer`]).
 
 #![deny(missing_docs)]
-// Only the clock module speaks to the kernel directly (clock_gettime and a
-// timerfd, which no maintained crate offers as an iceoryx2 WaitSet source);
+// Only two modules speak to the kernel directly: the clock (clock_gettime
+// and a timerfd, which no maintained crate offers as an iceoryx2 WaitSet
+// source) and the realtime settings (affinity, SCHED_FIFO, mlockall);
 // everything else stays safe Rust.
 #![deny(unsafe_code)]
 
@@ -103,6 +104,8 @@ mod ipc;
 mod metrics;
 mod peer;
 mod predictors;
+#[allow(unsafe_code)]
+mod realtime;
 mod record;
 mod score;
 mod service;
@@ -129,5 +132,6 @@ pub use metrics::{
 };
 pub use peer::{PeerError, PeerOptions, PeerReport, TraceSource, run_peer};
 pub use predictors::{ChainError, build};
+pub use realtime::RealtimeConfig;
 pub use record::{RecordError, SampleTopic, SessionRecorder};
 pub use score::{ChannelScore, OnlineScore};

@@ -123,3 +123,86 @@ fn the_shipped_unit_file_verifies() {
         "systemd-analyze verify: {stderr}"
     );
 }
+
+/// `Cpus_allowed_list` of a task of `pid`.
+fn cpus_of(pid: i32, tid: &str) -> String {
+    let status =
+        std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .map(|v| v.trim().to_owned())
+        .unwrap_or_default()
+}
+
+#[test]
+fn the_forwarding_thread_gets_its_cpu_and_priority_or_says_why_not() {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cpus < 2 {
+        eprintln!("skipped: one CPU, nothing to separate");
+        return;
+    }
+    let scene = Scene::new("realtime");
+    let base = std::fs::read_to_string(scene.config("event", &[])).expect("config");
+    let text = base.replacen(
+        "[gateway]\n",
+        "[gateway]\nforwarding-cpus = [1]\nworker-cpus = [0]\nrealtime-priority = 10\nlock-memory = true\n",
+        1,
+    );
+    let config = scene.dir.join("realtime.toml");
+    std::fs::write(&config, text).expect("write");
+    let mut gw = scene.gateway(&config);
+    gw.wait_for_log(&scene, "gatewayd running");
+    let pid = gw.pid().expect("running");
+    // The main thread runs the forwarding loop; every other thread is a worker.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while cpus_of(pid, &pid.to_string()) != "1" {
+        assert!(
+            Instant::now() < deadline,
+            "forwarding thread on {}",
+            cpus_of(pid, &pid.to_string())
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let tasks: Vec<String> = std::fs::read_dir(format!("/proc/{pid}/task"))
+        .expect("tasks")
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .filter(|t| *t != pid.to_string())
+        .collect();
+    assert!(!tasks.is_empty());
+    for t in &tasks {
+        assert_eq!(cpus_of(pid, t), "0", "worker thread {t}");
+    }
+    // SCHED_FIFO and locked memory where permitted, a warning where not
+    // (set just after the affinity: wait for them).
+    let policy = || -> u32 {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        stat.rsplit(')')
+            .next()
+            .and_then(|rest| rest.split_whitespace().nth(38))
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(0)
+    };
+    let locked = || -> u64 {
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmLck:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .unwrap_or(0)
+    };
+    while !((policy() == 1 || gw.log_text().contains("SCHED_FIFO priority 10"))
+        && (locked() > 0 || gw.log_text().contains("cannot lock")))
+    {
+        assert!(
+            Instant::now() < deadline,
+            "policy {}, VmLck {} kB, log: {}",
+            policy(),
+            locked(),
+            gw.log_text()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    gw.signal(libc::SIGTERM);
+    gw.wait_success(&scene);
+}

@@ -20,6 +20,7 @@ use tactile_predictor::PredictorSpec;
 use tactile_signal::Side;
 
 use crate::direction::DirectionParams;
+use crate::realtime::RealtimeConfig;
 
 /// What went wrong loading a configuration. Every variant names the file and,
 /// where it applies, the dotted field path (`robot.safety.force-limit`).
@@ -187,6 +188,8 @@ pub struct Config {
     /// it, so that a miss is acted on at the deadline rather than one event
     /// wake-up (tens of µs) after it. 0 wakes at the deadline itself.
     pub deadline_lead_ns: u64,
+    /// CPUs, scheduling priority and locked memory of the gateway's threads.
+    pub realtime: RealtimeConfig,
     /// Service names.
     pub services: Services,
     /// Operator → robot.

@@ -39,6 +39,10 @@ pub(super) struct RawGateway {
     pub(super) predict_ahead: bool,
     pub(super) wait: WaitStrategy,
     pub(super) deadline_lead_us: f64,
+    pub(super) forwarding_cpus: Vec<usize>,
+    pub(super) worker_cpus: Vec<usize>,
+    pub(super) realtime_priority: u32,
+    pub(super) lock_memory: bool,
 }
 
 impl Default for RawGateway {
@@ -56,6 +60,10 @@ impl Default for RawGateway {
             predict_ahead: false,
             wait: WaitStrategy::Event,
             deadline_lead_us: 100.0,
+            forwarding_cpus: Vec::new(),
+            worker_cpus: Vec::new(),
+            realtime_priority: 0,
+            lock_memory: false,
         }
     }
 }

@@ -9,6 +9,7 @@ use std::time::Duration;
 use super::raw::{RawConfig, RawGateway, RawMetrics, RawRecording, RawServices};
 use super::{Config, ConfigError, MetricsConfig, RecordingConfig, Services};
 use crate::direction::StreamParams;
+use crate::realtime::{self, RealtimeConfig};
 use tactile_signal::Side;
 
 /// The longest duration any field may name: one day.
@@ -138,12 +139,52 @@ impl<'a> Resolver<'a> {
             node_name: g.node_name.clone(),
             wait: g.wait,
             deadline_lead_ns: lead_ns,
+            realtime: self.realtime(g)?,
             services,
             operator,
             robot,
             recording: self.recording(&raw.recording)?,
             metrics: self.metrics(&raw.metrics)?,
             demo: self.demo(&raw.demo)?,
+        })
+    }
+
+    /// `[gateway]`'s CPU, priority and memory settings.
+    fn realtime(&self, g: &RawGateway) -> Result<RealtimeConfig, ConfigError> {
+        let configured = realtime::configured_cpus();
+        let cpus = |field: &str, list: &[usize]| -> Result<Vec<usize>, ConfigError> {
+            if let Some(&cpu) = list
+                .iter()
+                .find(|&&c| c >= configured.min(libc::CPU_SETSIZE as usize))
+            {
+                return Err(self.invalid(
+                    field,
+                    format!(
+                        "CPU {cpu} does not exist (this machine has CPUs 0..{})",
+                        configured - 1
+                    ),
+                ));
+            }
+            let mut sorted = list.to_vec();
+            sorted.sort_unstable();
+            sorted.dedup();
+            Ok(sorted)
+        };
+        let fifo_priority = match g.realtime_priority {
+            0 => None,
+            p @ 1..=99 => Some(p as u8),
+            p => {
+                return Err(self.invalid(
+                    "gateway.realtime-priority",
+                    format!("SCHED_FIFO priorities are 1..=99 (0: off), got {p}"),
+                ));
+            }
+        };
+        Ok(RealtimeConfig {
+            forwarding_cpus: cpus("gateway.forwarding-cpus", &g.forwarding_cpus)?,
+            worker_cpus: cpus("gateway.worker-cpus", &g.worker_cpus)?,
+            fifo_priority,
+            lock_memory: g.lock_memory,
         })
     }
 

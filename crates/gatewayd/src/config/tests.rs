@@ -540,3 +540,33 @@ fn the_summary_names_what_will_run() {
     }
     assert!(!text.contains("PredictorSpec"), "{text}");
 }
+
+#[test]
+fn realtime_settings_are_off_by_default_and_checked_when_given() {
+    let c = parse(MINIMAL).expect("minimal");
+    assert_eq!(c.realtime, RealtimeConfig::default());
+    let c = parse(&adding(
+        "gateway",
+        "forwarding-cpus = [0, 0]\nworker-cpus = [0]\nrealtime-priority = 80\nlock-memory = true",
+    ))
+    .expect("valid");
+    assert_eq!(c.realtime.forwarding_cpus, [0]);
+    assert_eq!(c.realtime.fifo_priority, Some(80));
+    assert!(c.realtime.lock_memory);
+    assert_eq!(
+        field_of(&adding("gateway", "forwarding-cpus = [100000]")),
+        "gateway.forwarding-cpus"
+    );
+    assert_eq!(
+        field_of(&adding("gateway", "worker-cpus = [100000]")),
+        "gateway.worker-cpus"
+    );
+    assert_eq!(
+        field_of(&adding("gateway", "realtime-priority = 100")),
+        "gateway.realtime-priority"
+    );
+    assert!(matches!(
+        parse(&adding("gateway", "realtime-priority = -1")),
+        Err(ConfigError::Parse { .. }) | Err(ConfigError::Invalid { .. })
+    ));
+}
