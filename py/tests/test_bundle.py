@@ -26,8 +26,8 @@ def recording():
 
 @pytest.fixture(scope="module", params=["fc", "resnet", "lstm"])
 def bundle_dir(request, recording, tmp_path_factory):
-    cfg = TrainConfig(architecture=request.param, method="gp-sfv", epochs=1, warmup_epochs=0,
-                      max_train_windows=300, oracle_n_opt=60, oracle_n_cond=120, progress=False,
+    cfg = TrainConfig(architecture=request.param, method="gp-sfv+", epochs=1, kl_warmup_epochs=0,
+                      hold_skip=True, last_sample_inputs=True, max_train_windows=300, oracle_n_opt=60, oracle_n_cond=120, progress=False,
                       command="pytest")
     trained = train_gp_nn(recording, "operator", [2, 5, 8], cfg)
     raw = recording.sides["operator"].data[:, [2, 5, 8]]
@@ -123,13 +123,13 @@ def test_committed_bundles_validate_and_are_small(path):
 
 
 @pytest.mark.parametrize("arch", ["fc", "lstm"])
-def test_a_gp_sfv_network_reads_the_selected_windows_and_every_last_sample(recording, arch, tmp_path):
+def test_a_gp_sfv_plus_network_reads_the_selected_windows_and_every_last_sample(recording, arch, tmp_path):
     """History channels: only the selected channels' windows reach the network; the others'
     last sample does (the hold of a channel SFV leaves out), in torch and in the exported bundle."""
     from tactile.train import predict_normalised
 
-    cfg = TrainConfig(architecture=arch, method="gp-sfv", epochs=1, warmup_epochs=0,
-                      max_train_windows=300, oracle_n_opt=60, oracle_n_cond=120, progress=False,
+    cfg = TrainConfig(architecture=arch, method="gp-sfv+", epochs=1, kl_warmup_epochs=0,
+                      hold_skip=True, last_sample_inputs=True, max_train_windows=300, oracle_n_opt=60, oracle_n_cond=120, progress=False,
                       command="pytest")
     trained = train_gp_nn(recording, "operator", range(9), cfg, history=[2, 5, 8])
     assert trained.history_names == ["operator.p_z", "operator.v_z", "operator.f_z"]

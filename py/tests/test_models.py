@@ -65,10 +65,9 @@ def test_unknown_architecture_is_an_error_naming_it():
         build_model("cnn", 10, 10, IN, OUT)
 
 
-def test_training_defaults_are_the_papers_and_the_evaluation_uses_adam():
-    """paper.md: SGD with momentum 0.9, lr 0.01, batch 32; the evaluation opts into Adam."""
-    from tactile.evaluate import EvalOptions
-    from tactile.train import TrainConfig, make_optimiser
+def test_training_defaults_are_the_papers_and_the_plus_methods_use_adam():
+    """paper.md: SGD with momentum 0.9, lr 0.01, batch 32, dropout, MC-JSD from epoch 1."""
+    from tactile.train import TrainConfig, make_optimiser, method_config
 
     cfg = TrainConfig()
     assert cfg.batch_size == 32 and cfg.optimizer == "sgd"
@@ -76,6 +75,17 @@ def test_training_defaults_are_the_papers_and_the_evaluation_uses_adam():
     opt = make_optimiser(net, cfg)
     assert isinstance(opt, torch.optim.SGD)
     assert opt.defaults["lr"] == 0.01 and opt.defaults["momentum"] == 0.9
-    assert isinstance(make_optimiser(net, TrainConfig(optimizer=EvalOptions().optimizer)), torch.optim.Adam)
+    assert cfg.kl_warmup_epochs == 0 and cfg.dropout > 0 and not (cfg.hold_skip or cfg.last_sample_inputs)
+    assert not cfg.noise_floor and cfg.lefo_game == "alternating"
+    assert method_config("gp-sfv") == TrainConfig(method="gp-sfv")
+    plus = method_config("gp-sfv+")
+    assert plus.hold_skip and plus.last_sample_inputs and plus.noise_floor and plus.kl_warmup_epochs == 2
+    assert plus.lefo_game == "weighted" and plus.dropout == 0.0
+    assert isinstance(make_optimiser(net, plus), torch.optim.Adam)
+    # One switch alone: the ablation of the paper's method.
+    assert method_config("gp-sfv", optimizer="adam", hold_skip=None) == TrainConfig(method="gp-sfv",
+                                                                                     optimizer="adam")
+    with pytest.raises(ValueError, match="unknown method 'gp-foo'"):
+        method_config("gp-foo")
     with pytest.raises(ValueError, match="unknown optimizer 'rmsprop'"):
         make_optimiser(net, TrainConfig(optimizer="rmsprop"))

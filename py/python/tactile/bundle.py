@@ -19,11 +19,12 @@ from typing import Any
 
 import numpy as np
 
+from tactile.train import METHODS
+
 __all__ = ["FORMAT_VERSION", "Bundle", "BundleError", "export_bundle", "load_bundle", "schema_json"]
 
 FORMAT_VERSION = 1
 ARCHITECTURES = ("fc", "resnet", "lstm")
-METHODS = ("gp-sfv", "gp-nn", "lefo", "lefo-sfv")
 
 
 class BundleError(ValueError):
@@ -143,6 +144,10 @@ def export_bundle(trained, out_dir: str | Path, golden_windows: np.ndarray,
     if history is not None and list(history) != list(trained.input_names):
         # Informational (the graph does the selection): the inputs whose window the network reads.
         meta["training"]["history_channels"] = list(history)
+    # Informational: the switches that tell the paper's form of a method from its "+" variant.
+    meta["training"]["switches"] = {k: getattr(cfg, k, None) for k in
+                                    ("hold_skip", "last_sample_inputs", "optimizer", "kl_warmup_epochs",
+                                     "noise_floor", "dropout", "lefo_game")}
     if cfg.architecture == "lstm":
         meta["lstm"] = {"layers": trained.model.layers, "hidden": trained.model.hidden}
     _export_onnx(trained, out / "model.onnx")

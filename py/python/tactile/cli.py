@@ -21,6 +21,11 @@ from tactile.data import Recording
 __all__ = ["main"]
 
 
+# The TrainConfig switches that `tactile train` exposes as flags (None: the method's value).
+SWITCHES = ("hold_skip", "last_sample_inputs", "optimizer", "kl_warmup_epochs", "noise_floor", "dropout",
+            "lefo_game")
+
+
 class CliError(Exception):
     """A user error: printed as ``tactile: error: ...`` with exit status 2."""
 
@@ -121,23 +126,21 @@ def cmd_import(args) -> int:
 
 
 def cmd_sfv(args) -> int:
-    from tactile.sfv import score_subsets_gp, score_subsets_nn, sfv_result
+    from tactile.sfv import VALUES, score_subsets, sfv_result
 
     rec = _recording(args)
     _side(rec, args.side)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
-    for scorer in (["gp", "nn"] if args.scorer == "both" else [args.scorer]):
+    for value in (VALUES if args.value == "all" else [args.value]):
         t0 = time.perf_counter()
-        if scorer == "gp":
-            table = score_subsets_gp(rec, args.side, seed=args.seed, progress=True)
-        else:
-            table = score_subsets_nn(rec, args.side, seed=args.seed, epochs=args.epochs, progress=True)
+        table = score_subsets(value, rec, args.side, seed=args.seed, nn_epochs=args.epochs, progress=True)
         res = sfv_result(table, threshold=args.threshold, min_keep=args.min_keep)
         res["seconds"] = time.perf_counter() - t0
-        results[scorer] = res
-        print(f"{scorer} scorer ({res['seconds']:.1f} s): selected {', '.join(res['selected'])}")
+        results[table.scorer] = res
+        print(f"{value} value function ({res['seconds']:.1f} s): selected {', '.join(res['selected'])} "
+              f"({res['rule']})")
         for name, phi in zip(res["players"], res["shapley"]):
             print(f"  {name:5s} {phi:+.4f}")
     doc = {"trace": rec.name, "side": args.side, "threshold": args.threshold, "scorers": results}
@@ -149,7 +152,9 @@ def cmd_sfv(args) -> int:
 def _selected_from(path: str, side: str, names) -> list[int]:
     try:
         doc = json.loads(Path(path).read_text())
-        sel = doc["scorers"].get("gp", next(iter(doc["scorers"].values())))["selected"]
+        scorers = doc["scorers"]
+        # The paper's value function first, then the GP scorer, then whichever was run.
+        sel = scorers.get("trained", scorers.get("gp", next(iter(scorers.values()))))["selected"]
     except (OSError, json.JSONDecodeError, KeyError, StopIteration) as e:
         raise CliError(f"--sfv {path}: not an sfv result written by `tactile sfv` ({e})") from e
     if doc.get("side") != side:
@@ -160,7 +165,7 @@ def _selected_from(path: str, side: str, names) -> list[int]:
 def cmd_train(args) -> int:
     import torch
 
-    from tactile.train import TrainConfig, train_gp_nn
+    from tactile.train import method_config, train_gp_nn
 
     rec = _recording(args)
     names = _side(rec, args.side).schema.names
@@ -169,14 +174,17 @@ def cmd_train(args) -> int:
     inputs = (_selected_from(args.sfv, args.side, names) if args.sfv
               else _channels(args.channels, names, "--channels"))
     method = args.method
-    if method == "gp-sfv" and not (args.sfv or args.channels):
-        raise CliError("--method gp-sfv needs --sfv FILE or --channels")
-    cfg = TrainConfig(architecture=args.arch, method=method, epochs=args.epochs, seed=args.seed,
-                      max_train_windows=args.max_windows, threads=args.threads,
-                      optimizer=args.optimizer, lr=args.lr,
-                      checkpoint_dir=Path(args.out) / "checkpoints",
-                      command="tactile " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
-    if method in ("lefo", "lefo-sfv"):
+    if method.startswith("gp-sfv") and not (args.sfv or args.channels):
+        raise CliError(f"--method {method} needs --sfv FILE or --channels")
+    try:
+        cfg = method_config(method, architecture=args.arch, epochs=args.epochs, seed=args.seed,
+                            max_train_windows=args.max_windows, threads=args.threads, lr=args.lr,
+                            checkpoint_dir=Path(args.out) / "checkpoints",
+                            command="tactile " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+                            **{k: getattr(args, k) for k in SWITCHES})
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    if method in ("lefo", "lefo+", "lefo-sfv"):
         from tactile.lefo import require_aligned, train_lefo
 
         try:
@@ -186,8 +194,8 @@ def cmd_train(args) -> int:
                            "(windows are cut at gaps), LeFo needs a trace of both sides") from e
         trained = train_lefo(rec, args.side, cfg, own_inputs=inputs if method == "lefo-sfv" else None)
     else:
-        # GP+SFV reads every channel's last sample and the selected channels' windows.
-        history = inputs if method == "gp-sfv" else None
+        # GP+SFV: the selected channels' windows; the switches decide what it does with the rest.
+        history = inputs if method.startswith("gp-sfv") else None
         trained = train_gp_nn(rec, args.side, range(len(names)) if history else inputs, cfg,
                               history=history)
     out = Path(args.out)
@@ -303,6 +311,7 @@ def cmd_report(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from tactile.data import SIDES
+    from tactile.train import METHODS
 
     p = argparse.ArgumentParser(prog="tactile", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -325,10 +334,15 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("sfv", help="Shapley feature values over all 2^M channel subsets")
     _add_source(s)
     s.add_argument("--side", choices=SIDES, default="operator")
-    s.add_argument("--scorer", choices=("gp", "nn", "both"), default="gp")
+    s.add_argument("--value", choices=("trained", "gp-scorer", "nn-scorer", "all"), default="trained",
+                   help="the value function v(S): trained (the paper's: a predictor trained per subset, its "
+                        "validation accuracy), gp-scorer (restricted-length-scale GP, fast), nn-scorer "
+                        "(batched MLPs against the GP oracle) or all of them (tactile.sfv)")
     s.add_argument("--threshold", type=float, default=0.1, help="keep channels with phi >= this")
-    s.add_argument("--min-keep", type=int, default=6, help="keep at least this many (top-k; the paper keeps 6 of 9)")
-    s.add_argument("--epochs", type=int, default=30, help="NN scorer epochs")
+    s.add_argument("--min-keep", type=int,
+                   help="also keep the top this many (the + methods' selection; default: phi >= threshold "
+                        "alone, as the paper)")
+    s.add_argument("--epochs", type=int, default=30, help="nn-scorer epochs")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", required=True, help="output directory")
     s.set_defaults(func=cmd_sfv)
@@ -337,17 +351,30 @@ def build_parser() -> argparse.ArgumentParser:
     _add_source(s)
     s.add_argument("--side", choices=SIDES, default="operator")
     s.add_argument("--arch", choices=("fc", "resnet", "lstm"), default="fc")
-    s.add_argument("--method", choices=("gp-sfv", "gp-nn", "lefo", "lefo-sfv"), default="gp-nn")
+    s.add_argument("--method", choices=METHODS, default="gp-nn",
+                   help="a name without + is the paper as it states it, a + name this project's variant "
+                        "with every switch below on; lefo-sfv is LeFo+SFV (tactile.train.method_config)")
     s.add_argument("--sfv", help="sfv-<side>.json from `tactile sfv`: train on its selection")
     s.add_argument("--channels", help="comma-separated input channels (default: all)")
     s.add_argument("--epochs", type=int, default=40)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--max-windows", type=int, default=12000, help="subsample training windows")
     s.add_argument("--threads", type=int, default=1)
-    s.add_argument("--optimizer", choices=("sgd", "adam"), default="sgd",
-                   help="sgd (default): the paper's SGD, momentum 0.9; adam: what the evaluation and "
-                        "the shipped bundles use, since SGD stays at the zero-order hold within a CPU "
-                        "budget of epochs (tactile.train.make_optimiser)")
+    g = s.add_argument_group("switches", "each overrides the method's value (tactile.train.TrainConfig "
+                                         "says why each exists), so an ablation turns one on alone")
+    g.add_argument("--hold-skip", action=argparse.BooleanOptionalAction, default=None,
+                   help="predict each channel SFV drops as its hold plus a learnt change (+ methods: on)")
+    g.add_argument("--last-sample-inputs", action=argparse.BooleanOptionalAction, default=None,
+                   help="the dropped channels' last sample is an input (+ methods: on)")
+    g.add_argument("--optimizer", choices=("sgd", "adam"),
+                   help="sgd: the paper's SGD, momentum 0.9 (paper methods); adam (+ methods)")
+    g.add_argument("--kl-warmup-epochs", type=int,
+                   help="epochs of closed-form KL before the MC-JSD (paper methods 0, + methods 2)")
+    g.add_argument("--noise-floor", action=argparse.BooleanOptionalAction, default=None,
+                   help="bound the oracle's likelihood noise below by 0.1 (+ methods: on)")
+    g.add_argument("--dropout", type=float, help="dropout rate (paper methods 0.1, + methods 0)")
+    g.add_argument("--lefo-game", choices=("alternating", "weighted"),
+                   help="LeFo: the alternating min-max game (lefo) or one weighted loss (lefo+, lefo-sfv)")
     s.add_argument("--lr", type=float, help="learning rate (default 0.01 SGD, 1e-3 Adam)")
     s.add_argument("--out", required=True, help="output directory (trained.pt, checkpoints/)")
     s.add_argument("--export", help="also write a bundle to this directory")
@@ -367,7 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--epochs", type=int, default=40)
     s.add_argument("--max-windows", type=int, default=12000, help="training windows per model")
     s.add_argument("--min-keep", type=int, default=6,
-                   help="SFV keeps at least this many channels (capped at the channel count)")
+                   help="the + methods' SFV selection keeps at least this many channels (gp-sfv: "
+                        "phi >= 0.1 alone)")
     s.add_argument("--out", required=True)
     s.set_defaults(func=cmd_evaluate)
 

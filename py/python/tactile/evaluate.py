@@ -19,9 +19,12 @@ Metrics per channel and horizon step (``y`` real, ``y_hat`` predicted,
 - ``nlpd`` mean ``1/2 log(2 pi var) + (y - y_hat)^2 / (2 var)`` and ``cov95``
   share with ``|y - y_hat| <= 1.96 sqrt(var)`` (probabilistic methods only).
 
-Methods: ``zoh``, ``linear``, ``gp`` (online sliding-window GP), ``lefo``,
-``lefo-sfv``, ``gp-nn`` (all channels), ``gp-sfv`` (SFV channels); the
-network methods for each architecture and seed.
+Methods: ``zoh``, ``linear``, ``gp`` (online sliding-window GP), and the
+network methods of :data:`tactile.train.METHODS` for each architecture and
+seed: ``gp-sfv`` (SFV channels), ``gp-nn`` (all channels) and ``lefo`` as
+the paper states them, their ``+`` variants, and ``lefo-sfv``
+(:func:`tactile.train.method_config`). ``EvalOptions.overrides`` sets one
+switch for every network method: an ablation of that switch.
 """
 
 from __future__ import annotations
@@ -40,8 +43,8 @@ from tactile.data import Recording, split_rows
 __all__ = ["METHODS", "EvalOptions", "channel_metrics", "evaluate_recording", "nrmse_table", "read_rows",
            "write_rows"]
 
-METHODS = ("zoh", "linear", "gp", "lefo", "lefo-sfv", "gp-nn", "gp-sfv")
-NN_METHODS = ("lefo", "lefo-sfv", "gp-nn", "gp-sfv")
+NN_METHODS = ("lefo", "lefo+", "lefo-sfv", "gp-nn", "gp-nn+", "gp-sfv", "gp-sfv+")
+METHODS = ("zoh", "linear", "gp", *NN_METHODS)
 FIELDS = ("trace", "side", "method", "arch", "seed", "channel", "horizon",
           "acc_rel", "acc_range", "rmse", "nrmse", "nlpd", "cov95", "n")
 
@@ -81,11 +84,11 @@ class EvalOptions:
     gp_n_opt: int = 150
     sfv_scorer: str = "gp"
     threshold: float = 0.1
+    # The "+" methods' selection keeps at least this many channels; the paper's: phi >= threshold alone.
     min_keep: int = 6
     threads: int = 1
-    # Adam, not the paper's SGD, which stays at the zero-order hold within
-    # these epoch budgets (tactile.train.make_optimiser has the measurements).
-    optimizer: str = "adam"
+    # TrainConfig fields set for every network method (e.g. {"optimizer": "adam"}): an ablation.
+    overrides: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -138,7 +141,7 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
     from tqdm.auto import tqdm
 
     from tactile.oracle import WindowGp, online_gp_forecast
-    from tactile.train import TrainConfig, prepare
+    from tactile.train import method_config, prepare
 
     methods = opts.methods or list(METHODS)
     unknown = set(methods) - set(METHODS)
@@ -178,24 +181,31 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
             out = online_gp_forecast(gp, s.norm, s.origins, w, history=opts.gp_history)
             side_info["gp_seconds"] = time.perf_counter() - t0
             emit("gp", "-", 0, out.mean, out.var)
-        need_sfv = any(m in methods for m in ("gp-sfv", "lefo-sfv"))
-        if need_sfv and side not in selections:
+        # The paper's selection (phi >= threshold) and the "+" one (at least min_keep channels).
+        side_sel: dict[str, list[int]] = {}
+        need = {"paper": "gp-sfv" in methods, "plus": any(m in methods for m in ("gp-sfv+", "lefo-sfv"))}
+        if side in selections:
+            side_sel = {"paper": list(selections[side]), "plus": list(selections[side])}
+        elif any(need.values()):
             from tactile.sfv import score_subsets_gp, sfv_result
 
             t0 = time.perf_counter()
-            res = sfv_result(score_subsets_gp(rec, side, progress=progress), opts.threshold, opts.min_keep)
-            side_info["sfv"] = res
+            table = score_subsets_gp(rec, side, progress=progress)
             side_info["sfv_seconds"] = time.perf_counter() - t0
-            selections[side] = [chans.index(c) for c in res["selected"]]
-        if side in selections:
-            side_info["selected"] = [chans[i] for i in selections[side]]
+            for kind, wanted in need.items():
+                if wanted:
+                    res = sfv_result(table, opts.threshold, opts.min_keep if kind == "plus" else None)
+                    side_info["sfv" if kind == "plus" else "sfv_paper"] = res
+                    side_sel[kind] = [chans.index(c) for c in res["selected"]]
+        for kind, chosen in side_sel.items():
+            side_info["selected" if kind == "plus" else "selected_paper"] = [chans[i] for i in chosen]
         jobs = [(m, a, seed) for m in methods if m in NN_METHODS
                 for a in opts.architectures for seed in range(opts.seeds)]
         for method, arch, seed in tqdm(jobs, desc=f"{rec.name} {side}", disable=not progress):
-            cfg = TrainConfig(architecture=arch, method=method, epochs=opts.epochs, seed=seed,
-                              max_train_windows=opts.max_train_windows, threads=opts.threads,
-                              optimizer=opts.optimizer, progress=False)
-            sel = selections.get(side)
+            cfg = method_config(method, **{**opts.overrides, "architecture": arch, "epochs": opts.epochs,
+                                           "seed": seed, "max_train_windows": opts.max_train_windows,
+                                           "threads": opts.threads, "progress": False})
+            sel = side_sel.get("paper" if method == "gp-sfv" else "plus")
             mean_n, var_n, secs = _train_and_predict(rec, side, method, cfg, sel, s, w)
             side_info["train_seconds"].setdefault(f"{method}/{arch}", []).append(secs)
             emit(method, arch, seed, mean_n, var_n)
@@ -205,10 +215,13 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
 def _train_and_predict(rec, side, method, cfg, selected, s: _Stream, window: int):
     from tactile.train import predict_normalised, train_gp_nn
 
-    if method in ("gp-nn", "gp-sfv"):
-        inputs = list(range(len(rec.side(side).schema)))
-        trained = train_gp_nn(rec, side, inputs, cfg, history=selected if method == "gp-sfv" else None)
-        mean, var = predict_normalised(trained.model, s.x)
+    if method.startswith("gp-"):
+        names = list(rec.side(side).schema.names)
+        sfv = method.startswith("gp-sfv")
+        trained = train_gp_nn(rec, side, list(range(len(names))), cfg, history=selected if sfv else None)
+        # The paper's GP+SFV reads the selected channels only: give it those columns.
+        cols = [names.index(q.split(".", 1)[1]) for q in trained.input_names]
+        mean, var = predict_normalised(trained.model, s.x[:, :, cols])
         return mean, var, trained.train_seconds + trained.oracle_seconds
     from tactile.lefo import lefo_windows, train_lefo
 

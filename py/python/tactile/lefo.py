@@ -3,22 +3,35 @@
 One predictor per side. Its input is the window of *all* channels of *both*
 sides (only the own side when a recording has one side, as the real trace);
 its output is a Gaussian for every channel of its side over horizons 1..H.
-It is trained on the real samples (not on a GP) with
+It is trained on the real samples (not on a GP) with LeFo's two utilities:
 
-    loss = KL(N(y, s0^2) || N(mu_Q, sigma_Q^2)) - lambda I_KSG(y; mu_Q),
+- the robot's: ``KL(N(y, s0^2) || N(mu_Q, sigma_Q^2))``, the Gaussian KL to
+  the real sample (``s0^2`` = 1e-4 in normalised units stands for the sensor
+  resolution), which it minimises;
+- the human's: ``I_KSG(y; mu_Q)``, the k-nearest-neighbour mutual
+  information between real and predicted samples (Kraskov-Stoegbauer-
+  Grassberger estimator 1, k = 11, per output column, averaged), which it
+  maximises.
 
-the Gaussian KL to the real sample (the robot's utility; ``s0^2`` = 1e-4 in
-normalised units stands for the sensor resolution) minus the k-nearest-
-neighbour mutual information between real and predicted samples (the
-human's utility; Kraskov-Stoegbauer-Grassberger estimator 1, k = 11,
-lambda = 0.1). The KSG counts are step functions of the predictions, so the
-trained term replaces each neighbour count ``n_i = #{j: |d_ij| < eps_i}`` by
-``sum_j sigmoid((eps_i - |d_ij|) / (0.1 eps_i))``; :func:`ksg_mi` is the exact
-estimator used for reporting. The original's alternating min-max between the
-two utilities is folded into this one weighted objective.
+``TrainConfig.lefo_game`` picks how they are combined:
+
+- ``"alternating"`` (``lefo``, the paper's): the min-max game played in
+  turn. Each training batch gets one step of the robot's optimiser on the
+  KL, then one step of the human's optimiser on ``-I``; the two optimisers
+  are separate (their momentum belongs to their own utility). Batches hold
+  at least :data:`GAME_BATCH` = 256 windows, so each point has k = 11
+  neighbours in a sample large enough for the estimator. The KSG counts are
+  step functions of the predictions, so the human's step follows
+  :func:`soft_ksg_mi` (each neighbour count ``n_i = #{j: |d_ij| < eps_i}``
+  becomes ``sum_j sigmoid((eps_i - |d_ij|) / (0.1 eps_i))``); the exact
+  estimator :func:`ksg_mi` (with 1e-10 relative tie-breaking noise, as
+  usual for KSG on data with repeated values) is computed on the same
+  batches and recorded per epoch as ``ksg_exact`` in the history.
+- ``"weighted"`` (``lefo+``, ``lefo-sfv``): one objective,
+  ``KL - lambda I_soft`` with lambda = 0.1, on batches of at least 2k + 2.
 
 LeFo+SFV is the same with the input restricted to the SFV-selected channels
-in the way GP+SFV is (:mod:`tactile.models`, history channels): the network
+in the way GP+SFV+ is (:mod:`tactile.models`, history channels): the network
 reads the window of the selected own-side channels and of the other side,
 and only the last sample of the own-side channels SFV leaves out, which it
 holds through the skip. The two SFV methods thus differ only in their
@@ -37,22 +50,35 @@ from tactile._core import Normalisation, windows
 from tactile.data import Recording, data_digest, split_rows
 from tactile.oracle import WindowGp
 
-__all__ = ["KSG_K", "ksg_mi", "lefo_windows", "require_aligned", "soft_ksg_mi", "train_lefo"]
+__all__ = ["GAME_BATCH", "KSG_K", "ksg_mi", "ksg_mi_columns", "lefo_windows", "require_aligned",
+           "soft_ksg_mi", "train_lefo"]
 
 KSG_K = 11
 SENSOR_VAR = 1e-4
 MI_WEIGHT = 0.1
+GAME_BATCH = 256
+TIE_NOISE = 1e-10
 
 
-def ksg_mi(x: np.ndarray, y: np.ndarray, k: int = KSG_K) -> float:
-    """KSG estimator 1 of I(X; Y) in nats for paired scalar samples ``x``, ``y`` ``[n]``."""
+def ksg_mi(x: np.ndarray, y: np.ndarray, k: int = KSG_K, noise: float = TIE_NOISE,
+           seed: int = 0) -> float:
+    """KSG estimator 1 of I(X; Y) in nats for paired scalar samples ``x``, ``y`` ``[n]``.
+
+    ``noise`` (relative to each variable's spread) breaks ties: with repeated
+    values (a force at exactly zero out of contact) the k-th neighbour
+    distance is 0 and the strict counts degenerate.
+    """
     from scipy.special import digamma
 
+    rng = np.random.default_rng(seed)
     x = np.asarray(x, dtype=np.float64)[:, None]
     y = np.asarray(y, dtype=np.float64)[:, None]
     n = len(x)
     if n <= k:
         raise ValueError(f"KSG with k = {k} needs more than {k} samples, got {n}")
+    if noise > 0:
+        x = x + noise * (np.std(x) or 1.0) * rng.standard_normal(x.shape)
+        y = y + noise * (np.std(y) or 1.0) * rng.standard_normal(y.shape)
     dx = np.abs(x - x.T)
     dy = np.abs(y - y.T)
     dz = np.maximum(dx, dy)
@@ -63,6 +89,12 @@ def ksg_mi(x: np.ndarray, y: np.ndarray, k: int = KSG_K) -> float:
     nx = (dx < eps[:, None]).sum(1)
     ny = (dy < eps[:, None]).sum(1)
     return float(digamma(k) + digamma(n) - np.mean(digamma(nx + 1) + digamma(ny + 1)))
+
+
+def ksg_mi_columns(x: np.ndarray, y: np.ndarray, k: int = KSG_K, seed: int = 0) -> float:
+    """The mean over columns of the exact :func:`ksg_mi` of ``x``, ``y`` ``[n, d]``."""
+    x, y = np.asarray(x), np.asarray(y)
+    return float(np.mean([ksg_mi(x[:, j], y[:, j], k, seed=seed + j) for j in range(x.shape[1])]))
 
 
 def soft_ksg_mi(x, y, k: int = KSG_K):
@@ -162,7 +194,12 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
     history_names = [in_names[p] for p in history_pos]
     model = build_model(config.architecture, w, hz, in_names, out_names, dropout=config.dropout,
                         scale=hold_gp.scale, history=history_names)
+    if config.lefo_game not in ("alternating", "weighted"):
+        raise ValueError(f"unknown lefo_game {config.lefo_game!r}; expected alternating or weighted")
+    game = config.lefo_game == "alternating"
+    # The robot's optimiser (KL) and, in the game, the human's (MI), each with its own state.
     opt = make_optimiser(model, config)
+    opt_mi = make_optimiser(model, config) if game else None
     f32 = torch.float32
     tx, ty = torch.tensor(np.asarray(tx), dtype=f32), torch.tensor(np.asarray(ty), dtype=f32)
     vx, vy = torch.tensor(np.asarray(vx), dtype=f32), torch.tensor(np.asarray(vy), dtype=f32)
@@ -177,8 +214,16 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
             m, lv = model(vx)
             return float(kl(vy, m, lv).mean())
 
+    def step(optimiser, loss) -> None:
+        optimiser.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+        optimiser.step()
+
     gen = torch.Generator().manual_seed(config.seed)
-    batch = max(config.batch_size, 2 * KSG_K + 2)
+    batch = max(config.batch_size, GAME_BATCH if game else 2 * KSG_K + 2)
+    if len(tx) < batch:
+        raise ValueError(f"LeFo needs at least {batch} training windows per batch, got {len(tx)}")
     best = (val_loss(), {k: v.clone() for k, v in model.state_dict().items()})
     history = [{"epoch": 0, "train_loss": float("nan"), "val_jsd": best[0]}]
     stale = 0
@@ -186,21 +231,44 @@ def train_lefo(rec: Recording, side: str, config, own_inputs=None, other_inputs=
                       disable=not config.progress, leave=False):
         model.train()
         order = torch.randperm(len(tx), generator=gen)
-        total = 0.0
+        total, kl_sum, mi_sum, exact, batches = 0.0, 0.0, 0.0, [], 0
         for i in range(0, len(order) - batch + 1, batch):
             idx = order[i : i + batch]
-            m, lv = model(tx[idx])
             yb = ty[idx]
-            mi = soft_ksg_mi(yb.reshape(len(idx), -1), m.reshape(len(idx), -1)).mean()
-            loss = kl(yb, m, lv).mean() - MI_WEIGHT * mi
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-            opt.step()
+            flat_y = yb.reshape(len(idx), -1)
+            if game:
+                # The robot's move: minimise its KL.
+                m, lv = model(tx[idx])
+                kl_loss = kl(yb, m, lv).mean()
+                step(opt, kl_loss)
+                # The human's move, against the robot's new predictor: maximise the MI.
+                m, lv = model(tx[idx])
+                mi = soft_ksg_mi(flat_y, m.reshape(len(idx), -1)).mean()
+                assert opt_mi is not None
+                step(opt_mi, -mi)
+                exact.append(ksg_mi_columns(flat_y.numpy(), m.detach().reshape(len(idx), -1).numpy(),
+                                            seed=batches))
+                loss = kl_loss - MI_WEIGHT * mi
+            else:
+                m, lv = model(tx[idx])
+                mi = soft_ksg_mi(flat_y, m.reshape(len(idx), -1)).mean()
+                kl_loss = kl(yb, m, lv).mean()
+                loss = kl_loss - MI_WEIGHT * mi
+                step(opt, loss)
             total += float(loss.detach())
+            kl_sum += float(kl_loss.detach())
+            mi_sum += float(mi.detach())
+            batches += 1
         val = val_loss()
         # The validation column holds the KL (LeFo has no oracle); the key is shared for reports.
-        history.append({"epoch": epoch, "train_loss": total, "val_jsd": val})
+        entry = {"epoch": epoch, "train_loss": total, "val_jsd": val, "kl": kl_sum / max(1, batches),
+                 "mi_soft": mi_sum / max(1, batches)}
+        if game:
+            entry["ksg_exact"] = float(np.mean(exact)) if exact else float("nan")
+        history.append(entry)
+        if config.progress and game:
+            tqdm.write(f"lefo {side} epoch {epoch}: KL {entry['kl']:.4f}, exact KSG {entry['ksg_exact']:.4f} nats, "
+                       f"val KL {val:.4f}")
         if val < best[0] - 1e-6:
             best, stale = (val, {k: v.clone() for k, v in model.state_dict().items()}), 0
         else:

@@ -18,19 +18,19 @@ prediction is then invariant to slow drift of absolute positions, which the
 test split reaches beyond the training range, while contact-dependent
 levels (force) stay visible. The LSTM sees each step clipped to +-3.
 
-**History channels (GP+SFV, LeFo+SFV).** ``history`` names the input
+**History channels (GP+SFV+, LeFo+SFV).** ``history`` names the input
 channels whose *window* the network sees (the SFV selection); the others
-enter with their last sample only: the window networks get it among the
-clipped last sample, and every network adds it through the skip below, so
-an output channel SFV leaves out is predicted as its own hold plus what the
-selected channels' histories say about its change. Without this a dropped
-channel had to be predicted from the other channels alone, and was far
-worse than holding it (drag task, robot, GP+SFV NRMSE 0.48 against
-ZOH 0.085, its p_x at 1.77). The gateway has the whole last sample anyway:
-SFV prunes which histories the network reads, not what it may hold.
+enter with their last sample only, in two separate ways
+(``tactile.train.TrainConfig``'s switches): ``last`` names the inputs whose
+clipped last sample is among the window networks' features
+(``last_sample_inputs``), ``hold`` those the skip below adds to their own
+output (``hold_skip``), so an output channel SFV leaves out is predicted as
+its own hold plus what the selected channels' histories say about its
+change. The paper's GP+SFV has neither: its inputs are the selected
+channels alone, and a dropped channel is predicted from them.
 
 All three add a fixed skip from the last input sample to the mean of the
-output channels that are also inputs, so the head learns the change from the
+output channels that are also (held) inputs, so the head learns the change from the
 last sample (zero output = zero-order hold). The skip is a constant selection
 matrix, part of the exported graph.
 
@@ -61,13 +61,17 @@ LOG_VAR_MAX = 6.0
 CLIP = 3.0
 
 
-def _window_features(x: torch.Tensor, history: torch.Tensor | None) -> torch.Tensor:
-    """``[batch, W |history| + n_in]``: the history channels' window minus its last sample, and
-    the clipped last sample of every input channel."""
+def _window_features(x: torch.Tensor, history: torch.Tensor | None,
+                     last: torch.Tensor | None = None) -> torch.Tensor:
+    """``[batch, W |history| + |last|]``: the history channels' window minus its last sample, and
+    the clipped last sample of the ``last`` channels (every input when ``None``)."""
     rel = x - x[:, -1:, :]
     if history is not None:
         rel = torch.index_select(rel, 2, history)
-    return torch.cat([torch.flatten(rel, 1), torch.clamp(x[:, -1, :], -CLIP, CLIP)], dim=1)
+    now = x[:, -1, :]
+    if last is not None:
+        now = torch.index_select(now, 1, last)
+    return torch.cat([torch.flatten(rel, 1), torch.clamp(now, -CLIP, CLIP)], dim=1)
 
 
 def _history_index(n_in: int, history: Sequence[int] | None) -> torch.Tensor | None:
@@ -80,8 +84,10 @@ def _history_index(n_in: int, history: Sequence[int] | None) -> torch.Tensor | N
     return torch.tensor(idx, dtype=torch.int64)
 
 
-def skip_matrix(input_channels: Sequence[str], output_channels: Sequence[str]) -> torch.Tensor:
-    """``[n_in, n_out]`` 0/1 matrix: 1 where an output channel is that input channel.
+def skip_matrix(input_channels: Sequence[str], output_channels: Sequence[str],
+                hold: Sequence[str] | None = None) -> torch.Tensor:
+    """``[n_in, n_out]`` 0/1 matrix: 1 where an output channel is that input channel
+    (and among ``hold``, when given).
 
     Input and output normalisation of one channel use the same training-split
     statistics, so the last normalised input value is the zero-order hold of
@@ -89,7 +95,7 @@ def skip_matrix(input_channels: Sequence[str], output_channels: Sequence[str]) -
     """
     s = torch.zeros(len(input_channels), len(output_channels))
     for j, name in enumerate(output_channels):
-        if name in input_channels:
+        if name in input_channels and (hold is None or name in hold):
             s[list(input_channels).index(name), j] = 1.0
     return s
 
@@ -140,13 +146,16 @@ class FcNet(nn.Module):
         dropout: float = 0.1,
         scale: torch.Tensor | None = None,
         history: Sequence[int] | None = None,
+        last: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
         n_in = skip.shape[0]
         self.register_buffer("history", _history_index(n_in, history))
+        self.register_buffer("last", _history_index(n_in, last))
         n_hist = n_in if self.history is None else len(self.history)
+        n_last = n_in if self.last is None else len(self.last)
         blocks: list[nn.Module] = []
-        features = window * n_hist + n_in
+        features = window * n_hist + n_last
         for _ in range(layers):
             blocks += [nn.Linear(features, width), nn.ReLU(), nn.Dropout(dropout)]
             features = width
@@ -158,7 +167,7 @@ class FcNet(nn.Module):
                 nn.init.zeros_(m.bias)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.head(self.body(_window_features(x, self.history)), x[:, -1, :])
+        return self.head(self.body(_window_features(x, self.history, self.last)), x[:, -1, :])
 
 
 class _ResidualBlock(nn.Module):
@@ -192,19 +201,22 @@ class ResNetMlp(nn.Module):
         dropout: float = 0.1,
         scale: torch.Tensor | None = None,
         history: Sequence[int] | None = None,
+        last: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
         n_in = skip.shape[0]
         self.register_buffer("history", _history_index(n_in, history))
+        self.register_buffer("last", _history_index(n_in, last))
         n_hist = n_in if self.history is None else len(self.history)
-        self.stem = nn.Linear(window * n_hist + n_in, width)
+        n_last = n_in if self.last is None else len(self.last)
+        self.stem = nn.Linear(window * n_hist + n_last, width)
         nn.init.kaiming_normal_(self.stem.weight, nonlinearity="relu")
         nn.init.zeros_(self.stem.bias)
         self.blocks = nn.Sequential(*[_ResidualBlock(width, dropout) for _ in range(blocks)])
         self.head = _GaussianHead(width, horizon, skip, scale)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        z = torch.relu(self.stem(_window_features(x, self.history)))
+        z = torch.relu(self.stem(_window_features(x, self.history, self.last)))
         return self.head(self.blocks(z), x[:, -1, :])
 
 
@@ -228,9 +240,10 @@ class LstmNet(nn.Module):
         dropout: float = 0.1,
         scale: torch.Tensor | None = None,
         history: Sequence[int] | None = None,
+        last: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
-        del window  # the recurrence runs over any window length
+        del window, last  # the recurrence runs over any window length; it reads windows only
         self.layers = layers
         self.hidden = hidden
         n_in = skip.shape[0]
@@ -272,23 +285,28 @@ def build_model(
     dropout: float = 0.1,
     scale=None,
     history: Sequence[str] | None = None,
+    last: Sequence[str] | None = None,
+    hold: Sequence[str] | None = None,
 ) -> nn.Module:
     """The network for ``architecture`` (one of :data:`ARCHITECTURES`).
 
     ``scale`` ``[horizon, n_out]`` is the residual scale of the head (see
     :class:`_GaussianHead`); ones when omitted. ``history`` names the input
     channels whose window the network sees (see the module docs); all of
-    them when omitted.
+    them when omitted. ``last`` names the inputs whose last sample is a
+    feature of the window networks, ``hold`` those the skip holds (all
+    inputs when omitted).
     """
-    skip = skip_matrix(input_channels, output_channels)
-    positions = None
-    if history is not None:
-        unknown = [h for h in history if h not in input_channels]
+    for what, names in (("history", history), ("last", last), ("hold", hold)):
+        unknown = [h for h in names or () if h not in input_channels]
         if unknown:
-            raise ValueError(f"history channels {unknown} are not among the inputs {list(input_channels)}")
-        positions = [list(input_channels).index(h) for h in history]
+            raise ValueError(f"{what} channels {unknown} are not among the inputs {list(input_channels)}")
+    skip = skip_matrix(input_channels, output_channels, hold)
+    positions = None if history is None else [list(input_channels).index(h) for h in history]
+    last_pos = None if last is None else [list(input_channels).index(h) for h in last]
     scale = None if scale is None else torch.as_tensor(scale, dtype=torch.float32)
     kinds = {"fc": FcNet, "resnet": ResNetMlp, "lstm": LstmNet}
     if architecture not in kinds:
         raise ValueError(f"unknown architecture {architecture!r}; expected one of {ARCHITECTURES}")
-    return kinds[architecture](window, skip, horizon, dropout=dropout, scale=scale, history=positions)
+    return kinds[architecture](window, skip, horizon, dropout=dropout, scale=scale, history=positions,
+                               last=last_pos)

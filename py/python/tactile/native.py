@@ -71,12 +71,18 @@ def fit_gp(x: np.ndarray, y: np.ndarray, hyper: GpHyper) -> GpPosterior:
     return GpPosterior(x, y, hyper)
 
 
-def optimise_gp(x: np.ndarray, y: np.ndarray, restarts: int = 2, seed: int = 0) -> GpHyper:
+def optimise_gp(x: np.ndarray, y: np.ndarray, restarts: int = 2, seed: int = 0,
+                noise_floor: float | None = None) -> GpHyper:
     """Hyperparameters maximising the log marginal likelihood of ``(x, y)``.
 
     Bounded quasi-Newton (L-BFGS-B) on log-parameters from ``restarts`` starts.
     Inputs and targets are expected standardised (order-one scales).
+    ``noise_floor`` is the lower bound of the noise variance (default 0.1,
+    see ``_NV_BOUNDS``).
     """
+    nv_bounds = _NV_BOUNDS if noise_floor is None else (float(noise_floor), _NV_BOUNDS[1])
+    if not 0 < nv_bounds[0] < nv_bounds[1]:
+        raise ValueError(f"noise_floor {noise_floor} must lie in (0, {_NV_BOUNDS[1]})")
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
     d = x.shape[1]
@@ -84,7 +90,7 @@ def optimise_gp(x: np.ndarray, y: np.ndarray, restarts: int = 2, seed: int = 0) 
     gp, _ = GaussianProcess.optimise(
         x, y, _rust_hyper(start), restarts=restarts, seed=seed, max_iterations=_MAX_ITERATIONS,
         signal_variance_bounds=_SV_BOUNDS, length_scale_bounds=_LS_BOUNDS,
-        noise_variance_bounds=_NV_BOUNDS,
+        noise_variance_bounds=nv_bounds,
     )
     h = gp.hyperparameters
     return GpHyper(float(h.signal_variance), float(h.noise_variance),
@@ -109,10 +115,9 @@ _SV_BOUNDS = (1e-3, 1e2)
 # near-zero-noise fit that is overconfident and worse than the zero-order hold.
 # Contact forces make it worse: out of contact the force and its residual are
 # exactly zero, so the likelihood drives the noise to the bound although the
-# force is noisy in contact (heteroscedastic noise; robot f_x NRMSE 2.4 against
-# 0.3 with no floor). With a floor of 0.1 (the GP claims to explain at most
-# 90 % of the residual variance) the oracle beats the hold on the tapping task
-# (see tactile/oracle.py); 1e-2 left its forces worse than the hold.
+# force is noisy in contact (heteroscedastic noise). A floor of 0.1 says the GP
+# explains at most 90 % of the residual variance; TrainConfig.noise_floor
+# switches it off for the paper's methods.
 _NV_BOUNDS = (1e-1, 1e1)
 _LS_BOUNDS = (1e-2, 1e3)
 _MAX_ITERATIONS = 50

@@ -14,38 +14,25 @@ scaled residuals (crates/gp's multi-output regression). Its posterior mean
 
 so the predictive spread grows with the horizon as the residual scale does.
 
-History channels (GP+SFV). With ``history`` set, only those inputs enter
+History channels (GP+SFV+). With ``history`` set, only those inputs enter
 the kernel with their whole window; the other inputs enter with their last
 sample only, and the prior mean holds every input that is an output. The
-GP+SFV oracle is this GP with all channels as inputs and the SFV selection as
-history, so it sees exactly what its network sees (``tactile.models``).
+GP+SFV+ oracle is this GP with all channels as inputs and the SFV selection
+as history, so it sees what its network sees (``tactile.models``); the
+paper's GP+SFV oracle reads the selected channels' windows alone.
 
-Noise. The likelihood noise ``sigma_n^2`` of each GP is bounded below by 0.1
-(in units of the standardised residual; ``tactile.native._NV_BOUNDS``). The
-log marginal likelihood on a few hundred windows would otherwise drive it to
-its bound: the SE-ARD kernel has ~90 length scales to interpolate with, and
-a contact force is exactly zero out of contact (so is its residual over the
-hold, for most windows) while it is noisy, with one-sample impact spikes, in
-contact — heteroscedastic noise that a single ``sigma_n^2`` fitted to mostly
-exact zeros underestimates. With the old floor 1e-2 the oracle's forces were
-worse than the hold (on the simulated tapping task, operator, all
-channels, f_x NRMSE 0.47 against ZOH 0.42 and horizon-1 0.27 against 0.14);
-with 0.1 the oracle on all channels has mean NRMSE (over channels and
-horizons 1..10, test split) 0.15 against the hold's 0.23 on the operator side
-(level with it at horizons 1-2, 0.066/0.090 against 0.066/0.085, better from
-3 on) and 0.17 against 0.29 on the robot side (better at every horizon;
-horizon 1 0.055 against 0.15).
-The floor is a regularisation of the hyperparameter fit, not of the prior
-mean, and leaves the posterior formulas of paper.md eq. 3-4 as they are.
-Tried and not adopted (both worse on the forces there): a prior
-mean of the hold plus a least-squares linear map of the window's increments
-(all channels, old floor: 0.25 against 0.17 with the hold), and a
-conditioning subset half of which are the windows with the largest
-increments (contact onsets).
-With the GP+SFV channels of that task (positions and velocities: the SFV
-scorer rates the forces' own history low) the oracle is at 0.18 against the
-hold's 0.23, but worse than it at horizons 1-3, where holding the force the
-oracle cannot see wins.
+Noise. With the noise-floor switch (``TrainConfig.noise_floor``, on in the
+``+`` methods) the likelihood noise ``sigma_n^2`` of each GP is bounded below
+by 0.1 (in units of the standardised residual; ``tactile.native._NV_BOUNDS``);
+off, by 1e-6. The log marginal likelihood on a few hundred windows drives it
+towards its bound: the SE-ARD kernel has ~90 length scales to interpolate
+with, and a contact force is exactly zero out of contact (so is its residual
+over the hold, for most windows) while it is noisy, with one-sample impact
+spikes, in contact — heteroscedastic noise that a single ``sigma_n^2`` fitted
+to mostly exact zeros underestimates, so the oracle becomes overconfident on
+the forces. The floor is a regularisation of the hyperparameter fit, not of
+the prior mean, and leaves the posterior formulas of paper.md eq. 3-4 as
+they are.
 
 A GP on all n ~ 10^4 training windows costs O(n^3). Two schemes:
 
@@ -96,7 +83,10 @@ class WindowGp:
     differ in smoothness and noise; ``groups=[range(C)]`` is one shared GP.
     """
 
-    def __init__(self, inputs, n_out: int, horizon: int, groups=None, history=None) -> None:
+    def __init__(self, inputs, n_out: int, horizon: int, groups=None, history=None,
+                 noise_floor: float | None = None) -> None:
+        # The lower bound of the likelihood noise (None: tactile.native's 0.1).
+        self.noise_floor = noise_floor
         self.inputs = np.asarray(inputs, dtype=np.int64)
         # Positions (among ``inputs``) of the channels whose whole window the
         # GP sees; the others enter with their last sample only (see
@@ -140,7 +130,8 @@ class WindowGp:
         idx = np.sort(rng.choice(len(x), size=min(n_opt, len(x)), replace=False))
         xs = self.features(x[idx])
         self.hyper = [
-            optimise_gp(xs, self._targets(x[idx], y[idx], g), restarts=1, seed=seed)
+            optimise_gp(xs, self._targets(x[idx], y[idx], g), restarts=1, seed=seed,
+                        noise_floor=self.noise_floor)
             for g in self.groups
         ]
 

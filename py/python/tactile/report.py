@@ -39,8 +39,9 @@ from tactile.evaluate import METHODS, EvalOptions, evaluate_recording, read_rows
 
 __all__ = ["run_report", "render"]
 
-PAPER_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp": "GP", "lefo": "LeFo", "lefo-sfv": "LeFo+SFV",
-               "gp-nn": "GP-NN", "gp-sfv": "GP+SFV"}
+PAPER_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp": "GP", "lefo": "LeFo", "lefo+": "LeFo (ours)",
+               "lefo-sfv": "LeFo+SFV", "gp-nn": "GP-NN", "gp-nn+": "GP-NN (ours)", "gp-sfv": "GP+SFV",
+               "gp-sfv+": "GP+SFV (ours)"}
 ARCH_NAMES = {"fc": "FC", "lstm": "LSTM", "resnet": "ResNet", "-": "-"}
 SIDE_TAG = {"operator": "H", "robot": "R"}
 

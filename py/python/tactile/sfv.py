@@ -2,36 +2,45 @@
 
 Players are the M channels of one side. ``v(S)`` is a validation score of a
 predictor that sees the window of the channels in S and predicts all C
-channels over horizons 1..H; ``v(empty)`` predicts the training mean. The
-default score is the *skill*: the mean over output channels of
-``clip(1 - MSE_c(S) / MSE_c(empty), 0, 1)`` (explained variance, on [0, 1] like
-the paper's accuracy, so its threshold 0.1 keeps its meaning). ``acc_range``
-(``tactile.evaluate``) is the alternative; it counts a prediction within 10 %
-of the channel's range as right, which rates "predict the mean" as good on a
-channel that rests near its mean (force between contacts) and so undervalues
-that channel's own history. Each of the
-``2^M`` subsets is scored exactly once (512 for M = 9, not the paper code's
-M 2^(M-1) 2 = 4,608 trainings); the Shapley values, their efficiency residual
-and the selection come from crates/sfv via :mod:`tactile.native`.
+channels over horizons 1..H; ``v(empty)`` predicts the training mean. Each
+of the ``2^M`` subsets is scored exactly once (512 for M = 9, not the paper
+code's M 2^(M-1) 2 = 4,608 trainings); the Shapley values, their efficiency
+residual and the selection come from crates/sfv via :mod:`tactile.native`.
+Only the per-subset scoring is done here.
 
-The scores follow ``paper.md``: the predictor for S sees S only. The
-deployed GP+SFV network then reads the windows of the selected channels and
-the last sample of every channel (``tactile.models``, history channels): the
-selection decides which histories are worth reading, while a channel left out
-is still held rather than predicted from the others alone.
+Scores: ``acc_range`` (``tactile.evaluate``; a prediction within 10 % of the
+channel's range counts as right) is the paper's accuracy. ``skill`` is the
+mean over output channels of ``clip(1 - MSE_c(S) / MSE_c(empty), 0, 1)``
+(explained variance, on [0, 1] like the accuracy, so the threshold 0.1 keeps
+its meaning); ``acc_range`` rates "predict the mean" as good on a channel
+that rests near its mean (force between contacts) and so undervalues that
+channel's own history, which the skill does not.
 
-Two scorers:
+Value functions (``tactile sfv --value``):
 
-- :func:`score_subsets_gp` — a GP per subset. One SE-ARD GP (one set of
-  hyperparameters for all outputs) is fitted by the log marginal likelihood on
-  all channels; the GP for S uses the same hyperparameters with the length
-  scales of S's inputs only (the ARD kernel restricted to those dimensions)
-  and conditions on ``n_cond`` training windows. Seconds for M = 9.
-- :func:`score_subsets_nn` — a small MLP per subset (2 hidden layers), all
-  ``2^M - 1`` of them trained at once as one batched network (weights
-  ``[B, in, out]``, inputs masked to S), against the GP oracle with the JSD
-  loss; each subset's model is taken at its best validation JSD epoch.
-  Minutes for M = 9 on two cores.
+- ``trained`` (:func:`score_subsets_trained`) — the paper's: a predictor
+  trained per subset, v(S) its accuracy on the validation split. The
+  predictor is ridge regression from the flattened window of S to all H x C
+  targets (with an intercept, so v(empty) is the training mean's score),
+  fitted to the real training targets. The paper does not say which
+  predictor; a linear one is what trains 2^M times in seconds. All subsets
+  share one Gram matrix of the full window, so each fit is a solve on its
+  block.
+- ``gp-scorer`` (:func:`score_subsets_gp`) — the fast alternative: one
+  SE-ARD GP (one set of hyperparameters for all outputs) is fitted by the
+  log marginal likelihood on all channels; the GP for S uses the same
+  hyperparameters with the length scales of S's inputs only (the ARD kernel
+  restricted to those dimensions) and conditions on ``n_cond`` training
+  windows. Seconds for M = 9.
+- ``nn-scorer`` (:func:`score_subsets_nn`) — a small MLP per subset (2 hidden
+  layers), all ``2^M - 1`` of them trained at once as one batched network
+  (weights ``[B, in, out]``, inputs masked to S), against the GP oracle with
+  the JSD loss; each subset's model is taken at its best validation JSD
+  epoch. Minutes for M = 9 on two cores.
+
+The predictor for S sees S only. The paper's GP+SFV network then reads the
+windows of the selected channels alone; GP+SFV+ also reads and holds the
+last sample of the others (``tactile.train.TrainConfig``).
 """
 
 from __future__ import annotations
@@ -44,7 +53,11 @@ import numpy as np
 from tactile.data import Recording
 from tactile.native import shapley_values
 
-__all__ = ["SubsetTable", "agreement", "score_subsets_gp", "score_subsets_nn", "sfv_result"]
+__all__ = ["VALUES", "SubsetTable", "agreement", "score_subsets", "score_subsets_gp", "score_subsets_nn",
+           "score_subsets_trained", "sfv_result"]
+
+# The value functions by name (module docs); "trained" is the paper's.
+VALUES = ("trained", "gp-scorer", "nn-scorer")
 
 
 @dataclass
@@ -207,12 +220,71 @@ def score_subsets_nn(rec: Recording, side: str, window: int = 10, horizon: int =
     return SubsetTable(list(data.channels), scores, "nn", time.perf_counter() - t0)
 
 
-def sfv_result(table: SubsetTable, threshold: float = 0.1, min_keep: int = 6) -> dict:
-    """Shapley values and the selection: phi >= ``threshold``, at least the top ``min_keep``."""
+def score_subsets_trained(rec: Recording, side: str, window: int = 10, horizon: int = 10,
+                          ridge: float = 1e-3, max_windows: int = 12000, metric: str = "acc_range",
+                          progress: bool = False) -> SubsetTable:
+    """v(S) for all subsets: a ridge predictor trained on S, scored on the validation split.
+
+    ``ridge`` is the penalty per training window (normalised units); it keeps
+    the solve well posed where the window's samples are nearly collinear.
+    """
+    from tqdm.auto import tqdm
+
+    t0 = time.perf_counter()
+    data, rng99 = _setup(rec, side, window, horizon, max_windows)
+    c = len(data.channels)
+    n, k = len(data.train_x), len(data.val_x)
+    # Features: the window [W, C] flattened time-major, then a constant for the intercept.
+    xt = np.concatenate([data.train_x.reshape(n, -1), np.ones((n, 1))], axis=1)
+    xv = np.concatenate([data.val_x.reshape(k, -1), np.ones((k, 1))], axis=1)
+    yt = data.train_y.reshape(n, -1)
+    gram, cross = xt.T @ xt, xt.T @ yt
+    penalty = ridge * n * np.eye(len(gram))
+    penalty[-1, -1] = 0.0  # the intercept is not shrunk
+    dims = np.arange(window * c).reshape(window, c)
+    std = data.normaliser.std
+    scores = np.empty(1 << c)
+    for mask in tqdm(range(1 << c), desc=f"sfv trained {side}", disable=not progress, leave=False):
+        sel = [i for i in range(c) if mask >> i & 1]
+        cols = np.concatenate([dims[:, sel].ravel(), [window * c]]).astype(int)
+        coef = np.linalg.solve(gram[np.ix_(cols, cols)] + penalty[np.ix_(cols, cols)], cross[cols])
+        pred = (xv[:, cols] @ coef).reshape(data.val_y.shape)
+        scores[mask] = _score(metric, pred, data.val_y, std, rng99)
+    return SubsetTable(list(data.channels), scores, "trained", time.perf_counter() - t0)
+
+
+def score_subsets(value: str, rec: Recording, side: str, seed: int = 0, nn_epochs: int = 30,
+                  progress: bool = False) -> SubsetTable:
+    """v(S) for all subsets with the value function named ``value`` (one of :data:`VALUES`)."""
+    if value == "trained":
+        return score_subsets_trained(rec, side, progress=progress)
+    if value == "gp-scorer":
+        return score_subsets_gp(rec, side, seed=seed, progress=progress)
+    if value == "nn-scorer":
+        return score_subsets_nn(rec, side, seed=seed, epochs=nn_epochs, progress=progress)
+    raise ValueError(f"unknown SFV value function {value!r}; expected one of {', '.join(VALUES)}")
+
+
+def sfv_result(table: SubsetTable, threshold: float = 0.1, min_keep: int | None = None) -> dict:
+    """Shapley values and the selection.
+
+    The paper's rule (``min_keep=None``): the channels with phi >= ``threshold``;
+    when none passes, the single best, and the ``rule`` says so (a network
+    needs one input). ``min_keep`` (the ``+`` methods) also keeps the top
+    ``min_keep`` channels, so a scorer that rates few channels above the
+    threshold still leaves the network several histories to read.
+    """
     phi = shapley_values(table.scores, table.players)
     order = np.argsort(-phi, kind="stable")
     keep = {int(i) for i in np.flatnonzero(phi >= threshold)}
-    keep |= {int(i) for i in order[:min_keep]}
+    if min_keep is not None:
+        keep |= {int(i) for i in order[:min_keep]}
+        rule = f"phi >= {threshold}, at least the top {min_keep}"
+    elif keep:
+        rule = f"phi >= {threshold}"
+    else:
+        keep = {int(order[0])}
+        rule = f"phi >= {threshold}; none passed, so the single best ({table.players[int(order[0])]})"
     full = (1 << len(table.players)) - 1
     return {
         "scorer": table.scorer,
@@ -222,7 +294,7 @@ def sfv_result(table: SubsetTable, threshold: float = 0.1, min_keep: int = 6) ->
         "v_empty": float(table.scores[0]),
         "efficiency_residual": float(phi.sum() - (table.scores[full] - table.scores[0])),
         "selected": [table.players[i] for i in sorted(keep)],
-        "rule": f"phi >= {threshold}, at least the top {min_keep}",
+        "rule": rule,
         "scores": [float(v) for v in table.scores],
         "score_seconds": table.seconds,
     }

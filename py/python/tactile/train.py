@@ -6,23 +6,16 @@ normalisation, windows of W = 10 selected channels, the oracle
 validation window with its posterior ``N(mu_P, sigma_P^2)``; the network is
 trained on those labels only (it never sees a ground-truth target) with the
 loss ``mean JSD(P_GP || Q_NN)`` of :func:`tactile.jsd.jsd_monte_carlo`, batch 32,
-by the paper's SGD (momentum 0.9, lr 0.01) by default or Adam (lr 1e-3,
-``optimizer="adam"``, what the evaluation uses: see :func:`make_optimiser`),
-early-stopped on the validation
-JSD against the oracle, seeded, with a tqdm bar and a checkpoint of the best
-epoch.
+early-stopped on the validation JSD against the oracle, seeded, with a tqdm
+bar and a checkpoint of the best epoch.
 
-The JSD is bounded by ln 2 and its gradient vanishes once Q's mean sits many
-of P's (narrow) widths away; a network started far from the oracle can then
-shrink its variance and stall at ln 2 on the most predictable outputs (a
-position one step ahead). The first ``warmup_epochs`` therefore minimise the
-closed-form KL(P_GP || Q_NN), which is mass-covering and keeps a gradient on
-the mean at any distance; the JSD takes over from there and alone selects the
-checkpoint. Both losses compare with the oracle only. Dropout defaults to 0:
-on these regression targets every dropout layer adds noise the JSD cannot
-average out (``dropout`` sets it, as the paper's runs did).
-
-Torch is imported inside the functions, so ``import tactile.train`` is cheap.
+**Methods.** One vocabulary everywhere (CLI ``--method``,
+:attr:`TrainConfig.method`, a bundle's ``training.method``, evaluation rows,
+the report), see :data:`METHODS`. A name without ``+`` is the paper as it
+states it (``paper.md``, "As the paper states it"); a ``+`` name is this
+project's variant, which turns on every switch below. Each switch is a field
+of :class:`TrainConfig` and a CLI flag, so an ablation can turn one on alone.
+:func:`method_config` builds the configuration of a method.
 """
 
 from __future__ import annotations
@@ -38,13 +31,54 @@ from tactile._core import Normalisation, windows_between_gaps
 from tactile.data import Recording, data_digest, split_rows
 from tactile.oracle import WindowGp
 
-__all__ = ["Prepared", "TrainConfig", "TrainedModel", "gaussian_kl", "make_optimiser", "prepare",
-           "predict_normalised", "train_gp_nn"]
+__all__ = ["METHODS", "PAPER_SWITCHES", "PLUS_SWITCHES", "Prepared", "TrainConfig", "TrainedModel",
+           "gaussian_kl", "make_optimiser", "method_config", "prepare", "predict_normalised", "train_gp_nn"]
+
+# The trainable methods: the paper's forms, this project's "+" forms, and LeFo+SFV.
+METHODS = ("gp-sfv", "gp-sfv+", "gp-nn", "gp-nn+", "lefo", "lefo+", "lefo-sfv")
 
 
 @dataclass
 class TrainConfig:
-    """Hyperparameters of one training run (paper defaults)."""
+    """Hyperparameters of one training run; the defaults are the paper as it states it.
+
+    The switches (off in the paper's methods, on in the ``+`` methods, see
+    :func:`method_config`):
+
+    - ``hold_skip`` (GP+SFV, LeFo+SFV): the output channels SFV drops are
+      predicted as their own zero-order hold plus a learnt change (the skip of
+      :mod:`tactile.models` from their last sample). Off, the network reads
+      only the selected channels and must predict a dropped channel from the
+      others alone, with nothing that anchors it at its current value. The
+      GP oracle's prior mean is the hold, so with the switch on the oracle
+      reads the held channels' last sample too.
+    - ``last_sample_inputs`` (GP+SFV, LeFo+SFV): the dropped channels' last
+      sample is a network input (with the selected channels' windows): SFV
+      decides which histories are worth reading, while the current value of a
+      channel is on the gateway anyway. The LSTM reads windows only, so for
+      it this switch changes nothing.
+    - ``optimizer``: ``"sgd"`` is the paper's SGD (momentum 0.9, lr 0.01);
+      ``"adam"`` (lr 1e-3) moves the head off the zero-order hold it starts
+      at within a CPU budget of epochs, where SGD barely does.
+    - ``kl_warmup_epochs``: the first epochs minimise the closed-form
+      KL(P_GP || Q_NN) instead of the JSD. The JSD is bounded by ln 2 and its
+      gradient vanishes once Q's mean sits many of P's (narrow) widths away,
+      so a network started far from the oracle can stall; the KL keeps a
+      gradient on the mean at any distance. Early stopping starts after them.
+      0 is the paper's MC-JSD from the first epoch.
+    - ``noise_floor``: the oracle's likelihood noise is bounded below by 0.1
+      (standardised residual units; :mod:`tactile.oracle` says why: a
+      single noise variance fitted to mostly exact-zero contact forces is
+      overconfident). Off, the bound is 1e-6, i.e. none in effect.
+    - ``dropout``: the paper trains with dropout but gives no rate; 0.1 is
+      our choice for the paper's methods. The ``+`` methods use 0, since on
+      these regression targets every dropout layer adds noise the JSD
+      cannot average out.
+    - ``lefo_game`` (LeFo): ``"alternating"`` is LeFo's min-max game (one
+      step on the robot's utility, one on the human's, in turn, see
+      :mod:`tactile.lefo`); ``"weighted"`` folds both into one weighted
+      loss.
+    """
 
     architecture: str = "fc"
     method: str = "gp-sfv"
@@ -57,8 +91,12 @@ class TrainConfig:
     optimizer: str = "sgd"
     batch_size: int = 32
     mc_samples: int = 16
-    warmup_epochs: int = 2
-    dropout: float = 0.0
+    kl_warmup_epochs: int = 0
+    dropout: float = 0.1
+    hold_skip: bool = False
+    last_sample_inputs: bool = False
+    noise_floor: bool = False
+    lefo_game: str = "alternating"
     seed: int = 0
     max_train_windows: int = 12000
     oracle_n_opt: int = 150
@@ -67,6 +105,35 @@ class TrainConfig:
     checkpoint_dir: Path | None = None
     progress: bool = True
     command: str = ""
+
+
+# The switches of the paper's methods and of the "+" methods (TrainConfig says what each does).
+PAPER_SWITCHES: dict = {"hold_skip": False, "last_sample_inputs": False, "optimizer": "sgd",
+                        "kl_warmup_epochs": 0, "noise_floor": False, "dropout": 0.1,
+                        "lefo_game": "alternating"}
+PLUS_SWITCHES: dict = {"hold_skip": True, "last_sample_inputs": True, "optimizer": "adam",
+                       "kl_warmup_epochs": 2, "noise_floor": True, "dropout": 0.0,
+                       "lefo_game": "weighted"}
+
+
+def method_config(method: str, **overrides) -> TrainConfig:
+    """The :class:`TrainConfig` of ``method`` (one of :data:`METHODS`), then ``overrides``.
+
+    A paper method gets :data:`PAPER_SWITCHES`, a ``+`` method
+    :data:`PLUS_SWITCHES`; ``lefo-sfv`` is LeFo+SFV as this project has
+    trained it so far (the ``+`` switches, the weighted objective).
+    Overrides that are ``None`` are left out, so CLI flags left unset keep
+    the method's value.
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    switches = PLUS_SWITCHES if method.endswith("+") or method == "lefo-sfv" else PAPER_SWITCHES
+    fields = set(TrainConfig.__dataclass_fields__)
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise ValueError(f"unknown TrainConfig fields {unknown}")
+    values = {**switches, **{k: v for k, v in overrides.items() if v is not None}, "method": method}
+    return TrainConfig(**values)
 
 
 @dataclass
@@ -152,31 +219,22 @@ class TrainedModel:
     rate_hz: float = 1000.0
 
 
-def make_optimiser(model, config: TrainConfig):
-    """``"sgd"`` (the default) is the paper's SGD (momentum 0.9, lr 0.01); ``"adam"`` is Adam (lr 1e-3).
+def make_optimiser(model, config: TrainConfig, params=None):
+    """``"sgd"``: the paper's SGD (momentum 0.9, lr 0.01); ``"adam"``: Adam (lr 1e-3).
 
-    The paper trains with SGD, so that is the default. Within a CPU budget of
-    epochs plain SGD leaves
-    every architecture at its initialisation, the zero-order hold (the head
-    starts there): on the tapping task (operator, GP+SFV channels, 4000
-    windows) FC with SGD reaches test NRMSE 0.29 after 6 epochs and
-    0.28 after 12 (ZOH 0.23; its f_z, which it must infer from position,
-    stays at 0.83-0.86, i.e. untrained), lr 0.05 or gradient clipping change
-    nothing, while Adam reaches 0.23 after 6 epochs and 0.20 after 20 (the
-    oracle it mimics: 0.18). The LSTM had the same problem (3 epochs: p_z RMSE
-    0.078 against the oracle with SGD, 0.009 with Adam). The loss, batch size
-    and targets stay the paper's; only the step rule differs. The evaluation
-    (``tactile.evaluate.EvalOptions.optimizer``), the report and the committed
-    bundles therefore use Adam; LeFo is trained with the same rule, so the
-    baseline is not handicapped.
+    ``params`` (default: all of ``model``'s) are the parameters it steps.
+    Plain SGD leaves the networks near their initialisation, the zero-order
+    hold, within a CPU budget of epochs; Adam moves them within a few. The
+    paper's methods use SGD; ``--optimizer adam`` on them is the ablation.
     """
     import torch
 
     kind = config.optimizer
+    params = list(model.parameters()) if params is None else list(params)
     if kind == "sgd":
-        return torch.optim.SGD(model.parameters(), lr=config.lr or 0.01, momentum=config.momentum)
+        return torch.optim.SGD(params, lr=config.lr or 0.01, momentum=config.momentum)
     if kind == "adam":
-        return torch.optim.Adam(model.parameters(), lr=config.lr or 1e-3)
+        return torch.optim.Adam(params, lr=config.lr or 1e-3)
     raise ValueError(f"unknown optimizer {config.optimizer!r}; expected sgd or adam")
 
 
@@ -211,6 +269,9 @@ def predict_normalised(model, x: np.ndarray, batch: int = 2048) -> tuple[np.ndar
 
 
 _ORACLES: dict = {}
+# The oracle's lower bound on the likelihood noise with and without the noise-floor switch.
+NOISE_FLOOR = 0.1
+NO_NOISE_FLOOR = 1e-6
 
 
 def _oracle(data: Prepared, config: TrainConfig, history=None):
@@ -220,9 +281,10 @@ def _oracle(data: Prepared, config: TrainConfig, history=None):
     """
     key = (data.digest, tuple(data.inputs), None if history is None else tuple(history),
            config.window, config.horizon, config.oracle_n_opt, config.oracle_n_cond,
-           config.max_train_windows, len(data.train_x))
+           config.max_train_windows, len(data.train_x), config.noise_floor)
     if key not in _ORACLES:
-        gp = WindowGp(data.inputs, len(data.channels), config.horizon, history=history)
+        gp = WindowGp(data.inputs, len(data.channels), config.horizon, history=history,
+                      noise_floor=NOISE_FLOOR if config.noise_floor else NO_NOISE_FLOOR)
         gp.fit(data.train_x, data.train_y, n_opt=config.oracle_n_opt, n_cond=config.oracle_n_cond,
                seed=0)
         if len(_ORACLES) >= 8:
@@ -235,11 +297,14 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig,
                 history=None) -> TrainedModel:
     """Train ``config.architecture`` on the GP oracle's posterior for one side of ``rec``.
 
-    ``inputs`` are the channel indices the network reads; ``history`` (a subset
-    of them, all when ``None``) those whose whole window it sees, the others
-    entering with their last sample only (GP+SFV: all channels as inputs, the
-    SFV selection as history; see :mod:`tactile.models`). The oracle sees the
-    same.
+    ``inputs`` are channel indices; ``history`` (a subset of them, all when
+    ``None``) the channels whose whole window the network reads: the SFV
+    selection of GP+SFV. What it does with the others is the switches':
+    with neither ``config.hold_skip`` nor ``config.last_sample_inputs`` (the
+    paper) the network reads the history channels only; ``last_sample_inputs``
+    adds the others' last sample to its inputs, ``hold_skip`` predicts each of
+    them as its hold plus a learnt change (:class:`TrainConfig`). The oracle
+    sees the same channels.
     """
     from tqdm.auto import tqdm
 
@@ -247,21 +312,28 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig,
     from tactile.models import build_model
 
     torch = _torch_setup(config.threads, config.seed)
+    if history is not None:
+        missing = sorted(set(int(h) for h in history) - set(int(i) for i in inputs))
+        if missing:
+            raise ValueError(f"history channels {missing} are not among the inputs {sorted(inputs)}")
+        if not (config.hold_skip or config.last_sample_inputs):
+            # The paper's GP+SFV: the network input is the selected channels' windows alone.
+            inputs, history = sorted(int(h) for h in history), None
     data = prepare(rec, side, inputs, config.window, config.horizon, config.max_train_windows)
     positions = None
     if history is not None:
-        missing = sorted(set(int(h) for h in history) - set(int(i) for i in data.inputs))
-        if missing:
-            raise ValueError(f"history channels {missing} are not among the inputs {list(data.inputs)}")
         positions = [list(data.inputs).index(int(h)) for h in sorted(history)]
     history_names = [data.input_names[p] for p in positions] if positions else list(data.input_names)
+    others = [n for n in data.input_names if n not in history_names]
+    last_names = history_names + (others if config.last_sample_inputs else [])
+    hold_names = history_names + (others if config.hold_skip else [])
     started = time.perf_counter()
     gp, train_labels, val_labels = _oracle(data, config, positions)
     oracle_seconds = time.perf_counter() - started
 
     model = build_model(config.architecture, config.window, config.horizon, data.input_names,
                         data.output_names, dropout=config.dropout, scale=gp.scale,
-                        history=history_names)
+                        history=history_names, last=last_names, hold=hold_names)
     opt = make_optimiser(model, config)
     f32 = torch.float32
     tx = torch.as_tensor(data.train_x, dtype=f32)
@@ -291,7 +363,7 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig,
         for i in range(0, len(order), config.batch_size):
             b = order[i : i + config.batch_size]
             m, lv = model(tx[b])
-            if epoch <= config.warmup_epochs:
+            if epoch <= config.kl_warmup_epochs:
                 loss = gaussian_kl(tmu[b], tlv[b], m, lv).mean()
             else:
                 loss = jsd_monte_carlo(tmu[b], tlv[b], m, lv, samples=config.mc_samples,
@@ -303,7 +375,7 @@ def train_gp_nn(rec: Recording, side: str, inputs, config: TrainConfig,
             count += len(b)
         val = validation_loss()
         history.append({"epoch": epoch, "train_jsd": total / count, "val_jsd": val})
-        if epoch <= config.warmup_epochs:
+        if epoch <= config.kl_warmup_epochs:
             # Warm-up epochs minimise another loss; early stopping starts after them.
             best = (val, epoch, {k: v.clone() for k, v in model.state_dict().items()})
             continue
