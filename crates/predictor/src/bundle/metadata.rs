@@ -95,7 +95,9 @@ pub struct LstmShape {
 pub struct Training {
     /// `sha256:<hex>` of the training split's float64 bytes.
     pub data_digest: String,
-    /// `gp-sfv`, `gp-nn`, `lefo` or `lefo-sfv`.
+    /// The training method: `gp-sfv`, `gp-nn`, `lefo` as the paper states them, `gp-sfv+`,
+    /// `gp-nn+`, `lefo+` with our improvements, or `lefo-sfv` (informational: the loader
+    /// does not act on it).
     pub method: String,
     /// The command that regenerates the bundle.
     pub command: String,
