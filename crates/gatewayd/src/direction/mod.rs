@@ -247,6 +247,9 @@ pub struct Direction {
     variance: [f64; MAX_CHANNELS],
     /// The last output published, in any session: the gate's reference.
     last_output: Option<[f64; MAX_CHANNELS]>,
+    /// Sequence number and source time of the last output published in
+    /// order (a `LATE` truth aside), in any session.
+    last_published: Option<(u64, u64)>,
     rejects: RejectReport,
 }
 
@@ -288,6 +291,7 @@ impl Direction {
             mean: [0.0; MAX_CHANNELS],
             variance: [0.0; MAX_CHANNELS],
             last_output: None,
+            last_published: None,
             rejects: RejectReport::default(),
             params,
         }
@@ -430,6 +434,14 @@ impl Direction {
         let seq = sample.sequence;
         let stream = &self.params.stream;
         let restart = match &self.session {
+            None if self.delivered_before(sample) => {
+                // The lost stream's own samples, arriving after it was
+                // declared lost (a stalled sender catching up): their
+                // sequence numbers were published already, as substitutes
+                // and the final safe sample. Late, not a new session.
+                self.metrics.counters.late += 1;
+                return;
+            }
             None => Some(false),
             Some(s) => schedule::is_resync(s.next_out, seq, stream.resync_gap).then_some(true),
         };
@@ -499,6 +511,19 @@ impl Direction {
                 return;
             }
         }
+    }
+
+    /// Whether `sample`'s sequence number was published before (in a session
+    /// that has ended), by the same stream: not too far behind the last one
+    /// published, and produced no later than the time that last output
+    /// stood for. A restarted sender starting again lower down has a later
+    /// source time and begins a new session.
+    fn delivered_before(&self, sample: &Sample) -> bool {
+        self.last_published.is_some_and(|(seq, source_ns)| {
+            sample.sequence <= seq
+                && seq - sample.sequence <= self.params.stream.resync_gap
+                && sample.source_time_ns <= source_ns
+        })
     }
 
     /// Counts a rejected input and reports it when a report is due.
@@ -689,6 +714,9 @@ impl Direction {
         }
         out.clear_reserved();
         self.last_output = Some(out.values);
+        if !out.sample_flags().contains(SampleFlags::LATE) {
+            self.last_published = Some((out.sequence, out.source_time_ns));
+        }
         sink.publish(out);
         sink.record_output(now_ns, out);
     }

@@ -371,3 +371,44 @@ proptest! {
         prop_assert!(m.late_scored <= m.substituted);
     }
 }
+
+/// Sample `seq` with `real(seq mod 500)`'s values, produced at `source_ms`.
+fn produced(seq: u64, source_ms: u64) -> Sample {
+    let mut s = real(seq % 500);
+    s.sequence = seq;
+    s.source_time_ns = source_ms * MS;
+    s
+}
+
+#[test]
+fn a_stalled_stream_catching_up_after_it_was_lost_republishes_nothing() {
+    let mut d = direction(50);
+    let mut sink = Collect::default();
+    for k in 0..10 {
+        d.on_sample(k * MS, &produced(k, k), &mut sink);
+        d.poll(k * MS, &mut sink);
+    }
+    // The sender stalls past the stream timeout: substitutes, then the final
+    // safe sample, are published for the sequence numbers it owes.
+    d.poll(1300 * MS, &mut sink);
+    assert!(!d.is_active());
+    let published = sink.out.len();
+    let last = sink.out.last().expect("outputs").sequence;
+    // Then its backlog arrives, produced when it should have been.
+    for k in 10..=last {
+        d.on_sample(1300 * MS + k, &produced(k, k), &mut sink);
+    }
+    assert_eq!(sink.out.len(), published, "a sequence number published twice");
+    assert!(!d.is_active());
+    // Samples past the lost ones start the next session, in order.
+    for k in last + 1..last + 20 {
+        d.on_sample(1301 * MS + k, &produced(k, k), &mut sink);
+        d.poll(1301 * MS + k, &mut sink);
+    }
+    let seqs: Vec<u64> = sink.out.iter().map(|s| s.sequence).collect();
+    assert!(seqs.windows(2).all(|w| w[1] > w[0]), "{seqs:?}");
+    assert_eq!(*seqs.last().expect("outputs"), last + 19);
+    // A restarted sender numbering from 0 again, later in time, is a new session.
+    d.on_sample(5000 * MS, &produced(0, 5000), &mut sink);
+    assert_eq!(sink.out.last().expect("outputs").sequence, 0);
+}
