@@ -495,6 +495,34 @@ fn npy_round_trips_and_reads_float32_and_fortran_order() {
     assert_eq!(back.row(3), &[30.0, 31.0, 32.0]);
 }
 
+/// Found by the `npy` fuzz target: npyz's header parser takes exponential
+/// time on unclosed brackets (a 380-byte file ran past 10 s), and allocates
+/// whatever header length the file claims.
+#[test]
+fn an_npy_header_nested_or_oversized_is_refused_before_it_is_parsed() {
+    let dir = tempfile::tempdir().unwrap();
+    let schema = Schema::one_dof(Side::Operator);
+    let refused = |name: &str, bytes: Vec<u8>| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        match located(read_npy(&path, &schema, 1000.0, 0).unwrap_err(), name) {
+            (Location::File, K::Npy { message }) => message,
+            other => panic!("{name}: {other:?}"),
+        }
+    };
+    let text = format!("{{'descr': {}\n", "[".repeat(100));
+    let mut nested = b"\x93NUMPY\x01\x00".to_vec();
+    nested.extend((text.len() as u16).to_le_bytes());
+    nested.extend(text.as_bytes());
+    nested.extend([0u8; 24]);
+    assert!(refused("nested.npy", nested).contains("nests"));
+
+    let mut huge = b"\x93NUMPY\x02\x00".to_vec();
+    huge.extend((1u32 << 31).to_le_bytes());
+    huge.extend(b"{'descr': '<f8'");
+    assert!(refused("huge.npy", huge).contains("more than numpy's"));
+}
+
 #[test]
 fn malformed_npy_files_name_the_problem() {
     use npyz::WriterBuilder;

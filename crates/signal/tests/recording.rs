@@ -140,6 +140,71 @@ fn a_recording_cut_off_by_a_crash_keeps_everything_up_to_the_last_flush() {
     assert_eq!(last.value.sequence as usize, n - 1);
 }
 
+/// Offsets of the top-level chunk records (opcode 0x06) of an MCAP file.
+fn chunk_offsets(bytes: &[u8]) -> Vec<usize> {
+    let u64_at = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+    let mut chunks = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() - 8 {
+        if bytes[at] == 0x06 {
+            chunks.push(at);
+        }
+        at += 9 + u64_at(at + 1);
+    }
+    chunks
+}
+
+#[test]
+fn a_record_overrunning_its_uncompressed_chunk_is_refused_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let options = RecorderOptions {
+        compression: RecordingCompression::None,
+        chunk_size: 64 << 10,
+        ..RecorderOptions::default()
+    };
+    record(&path, &options, true);
+    let mut bytes = std::fs::read(&path).unwrap();
+    let chunks = chunk_offsets(&bytes);
+    assert!(chunks.len() > 2, "{} chunks", chunks.len());
+    // The second chunk's first inner record claims the whole records field
+    // plus one byte: what the fuzzer's one-byte change did.
+    let chunk = chunks[1];
+    let records_len_at = chunk + 9 + 8 + 8 + 8 + 4 + 4;
+    let records_len = u64::from_le_bytes(
+        bytes[records_len_at..records_len_at + 8]
+            .try_into()
+            .unwrap(),
+    );
+    let first_len_at = records_len_at + 8 + 1;
+    bytes[first_len_at..first_len_at + 8].copy_from_slice(&(records_len - 8).to_le_bytes());
+    let damaged = dir.path().join("damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    match read_recording(&damaged) {
+        Err(RecordingError::Overrun { offset, .. }) => assert_eq!(offset, chunk),
+        other => panic!("expected Overrun, got {other:?}"),
+    }
+
+    // A chunk claiming to run past the end of the file, its first record
+    // claiming nearly 2^64 bytes (the reader would add 9 to it).
+    let mut huge = std::fs::read(&path).unwrap();
+    huge[chunk + 1..chunk + 9].copy_from_slice(&(u64::MAX - 100).to_le_bytes());
+    huge[first_len_at..first_len_at + 8].copy_from_slice(&(u64::MAX - 3).to_le_bytes());
+    let too_long = dir.path().join("too-long.mcap");
+    std::fs::write(&too_long, &huge).unwrap();
+    assert!(matches!(
+        read_recording(&too_long),
+        Err(RecordingError::Overrun { offset, .. }) if offset == chunk
+    ));
+
+    // Cut short after the damage, as by a crash: everything before it reads.
+    std::fs::write(&damaged, &bytes[..chunks[2]]).unwrap();
+    let rec = read_recording(&damaged).unwrap();
+    assert!(!rec.complete);
+    let n = rec.samples(SampleTopic::OperatorIn).len();
+    assert!((1..1000).contains(&n), "{n}");
+}
+
 #[test]
 fn a_rotating_recorder_starts_new_files_by_size() {
     let dir = tempfile::tempdir().unwrap();

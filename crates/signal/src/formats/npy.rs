@@ -1,5 +1,5 @@
 use std::fs::File;
-use std::io::{BufReader, BufWriter};
+use std::io::{BufReader, BufWriter, Read, Seek};
 use std::path::Path;
 
 use super::{FormatError, FormatErrorKind, Location};
@@ -25,7 +25,11 @@ pub fn read_npy(
     schema
         .validate()
         .map_err(|e| fail(FormatErrorKind::Schema(e)))?;
-    let file = File::open(path).map_err(FormatError::io(path))?;
+    let mut file = File::open(path).map_err(FormatError::io(path))?;
+    if let Some(message) = refuse_header(&mut file).map_err(FormatError::io(path))? {
+        return Err(fail(FormatErrorKind::Npy { message }));
+    }
+    file.rewind().map_err(FormatError::io(path))?;
     let npy = npyz::NpyFile::new(BufReader::new(file)).map_err(npy_err)?;
     let shape = npy.shape().to_vec();
     let (rows, columns) = match shape.as_slice() {
@@ -87,6 +91,52 @@ pub fn read_npy(
         }
     }
     Trace::new(schema.clone(), rate_hz, t0_ns, data).map_err(FormatError::trace(path))
+}
+
+/// numpy's own limit on the header text (`max_header_size`, numpy 1.24 on).
+const MAX_HEADER_LEN: usize = 10_000;
+
+/// Deepest bracket nesting of a plain array's header, `{'shape': (n, c)}`.
+const MAX_HEADER_DEPTH: usize = 2;
+
+/// Why the header of the `.npy` file at the reader's start is refused before
+/// npyz parses it, if it is: longer than numpy writes, or nested deeper than
+/// a plain array's (npyz's Python-literal parser takes exponential time on
+/// unclosed brackets, and allocates whatever length the header claims).
+/// A header too short or cut off is left for npyz to report.
+fn refuse_header(file: &mut File) -> std::io::Result<Option<String>> {
+    let mut pre = Vec::with_capacity(12);
+    (&mut *file).take(12).read_to_end(&mut pre)?;
+    if !pre.starts_with(b"\x93NUMPY") {
+        return Ok(None);
+    }
+    let (text_at, len) = match (pre.get(6), pre.get(8..10), pre.get(8..12)) {
+        (Some(1), Some(&[a, b]), _) => (10, usize::from(u16::from_le_bytes([a, b]))),
+        (Some(2 | 3), _, Some(&[a, b, c, d])) => (12, u32::from_le_bytes([a, b, c, d]) as usize),
+        _ => return Ok(None),
+    };
+    if len > MAX_HEADER_LEN {
+        return Ok(Some(format!(
+            "header of {len} bytes, more than numpy's {MAX_HEADER_LEN}"
+        )));
+    }
+    file.seek(std::io::SeekFrom::Start(text_at))?;
+    let mut text = Vec::with_capacity(len);
+    (&mut *file).take(len as u64).read_to_end(&mut text)?;
+    let mut depth = 0usize;
+    for &b in &text {
+        match b {
+            b'(' | b'[' | b'{' => depth += 1,
+            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        if depth > MAX_HEADER_DEPTH {
+            return Ok(Some(format!(
+                "header nests brackets deeper than a plain array's {MAX_HEADER_DEPTH}"
+            )));
+        }
+    }
+    Ok(None)
 }
 
 /// Writes `trace.data` as a C-order float64 `.npy` of shape `(n, channels)`.

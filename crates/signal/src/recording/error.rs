@@ -22,6 +22,16 @@ pub enum RecordingError {
         /// The mcap crate's error.
         source: mcap::McapError,
     },
+    /// A record claims more bytes than its uncompressed chunk or the file
+    /// has left: the file is damaged (checked before the mcap reader, which
+    /// does not check it).
+    #[error("{}: the record at byte {offset} overruns its chunk or the file", path.display())]
+    Overrun {
+        /// The file.
+        path: PathBuf,
+        /// File offset of the (chunk) record.
+        offset: usize,
+    },
     /// A layout topic uses an unexpected message encoding.
     #[error("{}: topic {topic} has message encoding {found:?}", path.display())]
     WrongEncoding {

@@ -2,6 +2,7 @@
 //! the rotating writer and the reader.
 
 mod error;
+mod framing;
 mod read;
 mod received;
 mod rotate;

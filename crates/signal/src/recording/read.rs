@@ -92,12 +92,23 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
         source,
     };
     let ends_with_magic = bytes.len() >= 2 * mcap::MAGIC.len() && bytes.ends_with(mcap::MAGIC);
+    let mut bytes = &bytes[..];
+    if let Some(offset) = super::framing::first_overrun(bytes) {
+        if ends_with_magic {
+            return Err(RecordingError::Overrun {
+                path: path.to_owned(),
+                offset,
+            });
+        }
+        // A file cut short reads up to its damage, like one cut mid-chunk.
+        bytes = &bytes[..offset];
+    }
     let options = if ends_with_magic {
         Default::default()
     } else {
         mcap::read::Options::IgnoreEndMagic.into()
     };
-    let stream = mcap::MessageStream::new_with_options(&bytes, options).map_err(mcap_err)?;
+    let stream = mcap::MessageStream::new_with_options(bytes, options).map_err(mcap_err)?;
     let mut recording = Recording {
         complete: ends_with_magic,
         ..Recording::default()
