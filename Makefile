@@ -17,6 +17,7 @@ help:
 	@echo "make bench       criterion latency benches (cargo bench)"
 	@echo "make venv        the project virtualenv with the Python dependencies"
 	@echo "make wheel       build the tactile wheel into the virtualenv (maturin develop --release)"
+	@echo "make fuzz        each fuzz target for FUZZ_SECONDS (default 60; needs nightly and cargo-fuzz)"
 
 $(VENV_STAMP): py/requirements-dev.txt
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
@@ -75,3 +76,17 @@ bench:
 .PHONY: demo
 demo:
 	cargo build --release --locked -p tactile-gatewayd --bins && cargo run --release --locked -p tactile-gatewayd --bin gatewayd -- --config edge.toml --demo
+
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS := wire config iotactilesim delimited npy client_server recording bundle direction
+
+.PHONY: fuzz
+# One target at a time, each growing its corpus in fuzz/corpus/<target>/ (see
+# docs/fuzzing.md; minimise with `cargo +nightly fuzz cmin` before committing).
+# No sanitizer: apart from zstd's C decoder (fuzzed upstream) the code under test is
+# safe Rust; debug assertions make an arithmetic overflow a finding.
+fuzz:
+	cd fuzz && for t in $(FUZZ_TARGETS); do \
+	  cargo +nightly fuzz run --sanitizer none --debug-assertions $$t -- \
+	    -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -print_final_stats=1 || exit 1; \
+	done
