@@ -398,7 +398,11 @@ fn a_stalled_stream_catching_up_after_it_was_lost_republishes_nothing() {
     for k in 10..=last {
         d.on_sample(1300 * MS + k, &produced(k, k), &mut sink);
     }
-    assert_eq!(sink.out.len(), published, "a sequence number published twice");
+    assert_eq!(
+        sink.out.len(),
+        published,
+        "a sequence number published twice"
+    );
     assert!(!d.is_active());
     // Samples past the lost ones start the next session, in order.
     for k in last + 1..last + 20 {
