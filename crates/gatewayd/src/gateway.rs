@@ -2,7 +2,7 @@ use std::cell::Cell;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, TryRecvError};
+use std::sync::mpsc::TryRecvError;
 use std::time::Duration;
 
 use iceoryx2::identifiers::UniquePublisherId;
@@ -12,8 +12,9 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
-use crate::direction::{Direction, Replay};
+use crate::direction::Direction;
 use crate::realtime;
+use crate::reload::{Reload, build_pair, panic_message, spawn_reload};
 use crate::service::ServiceManager;
 use crate::sink::Sink;
 use tactile_signal::Side;
@@ -22,9 +23,8 @@ use crate::ipc::{
     IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
 };
 use crate::metrics::{GatewayCounters, PrometheusEndpoint, StatsMessage, StatsSnapshot};
-use crate::predictors::{ChainError, build};
+use crate::predictors::ChainError;
 use crate::record::{RecordError, SessionRecorder};
-use tactile_predictor::Predictor;
 
 /// Failures of the gateway, each naming the resource involved.
 #[derive(Debug, thiserror::Error)]
@@ -165,10 +165,6 @@ impl std::fmt::Debug for Gateway {
             .field("directions", &self.state.directions)
             .finish_non_exhaustive()
     }
-}
-
-fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], ChainError> {
-    Ok([build(&config.operator)?, build(&config.robot)?])
 }
 
 impl Gateway {
@@ -667,42 +663,6 @@ impl State {
 /// delivers one sample per period, so the budget only binds a flood (or a
 /// backlog after a stall, which then drains over a few iterations).
 const DRAIN_BUDGET: usize = 64;
-
-/// Predictors rebuilt and fed the recent outputs off the forwarding thread
-/// on SIGHUP, with the outputs they were fed.
-type Rebuilt = Result<([Box<dyn Predictor>; 2], [Replay; 2]), ChainError>;
-
-/// A reload in progress: its answer, and its thread (joined for the panic
-/// message when it ends without one).
-struct Reload {
-    rx: Receiver<Rebuilt>,
-    thread: std::thread::JoinHandle<()>,
-}
-
-fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
-    let (tx, rx) = std::sync::mpsc::channel();
-    let config = config.clone();
-    let thread = std::thread::spawn(move || {
-        realtime::pin_current_thread(&config.realtime.worker_cpus, "reload thread");
-        let built = build_pair(&config).map(|mut pair| {
-            for (p, r) in pair.iter_mut().zip(&replays) {
-                r.feed(p.as_mut());
-            }
-            (pair, replays)
-        });
-        let _ = tx.send(built);
-    });
-    Reload { rx, thread }
-}
-
-/// The text a panic carried, if it was a string.
-fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| (*s).to_owned())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a non-string panic".to_owned())
-}
 
 struct Housekeeping {
     next_check_ns: u64,

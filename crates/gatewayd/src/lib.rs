@@ -107,6 +107,7 @@ mod predictors;
 #[allow(unsafe_code)]
 mod realtime;
 mod record;
+mod reload;
 mod score;
 mod service;
 mod sink;

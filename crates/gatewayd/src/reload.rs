@@ -1,0 +1,53 @@
+//! SIGHUP reloads: the predictors rebuilt from the config (bundles re-read
+//! from disk) and fed the recent outputs on a thread of their own, so the
+//! forwarding loop only swaps them in at a sample boundary.
+
+use std::sync::mpsc::Receiver;
+
+use tactile_predictor::Predictor;
+
+use crate::config::Config;
+use crate::direction::Replay;
+use crate::predictors::{ChainError, build};
+use crate::realtime;
+
+/// Both directions' predictors, operator then robot.
+pub(crate) fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], ChainError> {
+    Ok([build(&config.operator)?, build(&config.robot)?])
+}
+
+/// Predictors rebuilt and fed the recent outputs off the forwarding thread
+/// on SIGHUP, with the outputs they were fed.
+pub(crate) type Rebuilt = Result<([Box<dyn Predictor>; 2], [Replay; 2]), ChainError>;
+
+/// A reload in progress: its answer, and its thread (joined for the panic
+/// message when it ends without one).
+pub(crate) struct Reload {
+    pub(crate) rx: Receiver<Rebuilt>,
+    pub(crate) thread: std::thread::JoinHandle<()>,
+}
+
+pub(crate) fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let config = config.clone();
+    let thread = std::thread::spawn(move || {
+        realtime::pin_current_thread(&config.realtime.worker_cpus, "reload thread");
+        let built = build_pair(&config).map(|mut pair| {
+            for (p, r) in pair.iter_mut().zip(&replays) {
+                r.feed(p.as_mut());
+            }
+            (pair, replays)
+        });
+        let _ = tx.send(built);
+    });
+    Reload { rx, thread }
+}
+
+/// The text a panic carried, if it was a string.
+pub(crate) fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a non-string panic".to_owned())
+}
