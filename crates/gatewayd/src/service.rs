@@ -23,6 +23,9 @@ pub(crate) struct ServiceManager {
     /// Ping period (half of `WATCHDOG_USEC`); `None` without a watchdog.
     watchdog_ns: Option<u64>,
     next_ping_ns: u64,
+    /// Notifications that failed: logged at the first and at powers of two,
+    /// so that a watchdog pinging a vanished manager cannot flood the log.
+    failures: std::cell::Cell<u64>,
 }
 
 impl ServiceManager {
@@ -32,13 +35,18 @@ impl ServiceManager {
             watchdog_ns: sd_notify::watchdog_enabled()
                 .map(|d: Duration| (d.as_nanos() as u64 / 2).max(1)),
             next_ping_ns: 0,
+            failures: std::cell::Cell::new(0),
         }
     }
 
     fn send(&self, state: &[NotifyState<'_>]) {
         // The manager going away must not stop the gateway: logged, not fatal.
         if let Err(e) = sd_notify::notify(state) {
-            tracing::warn!("cannot notify the service manager: {e}");
+            let n = self.failures.get() + 1;
+            self.failures.set(n);
+            if n.is_power_of_two() {
+                tracing::warn!(failures = n, "cannot notify the service manager: {e}");
+            }
         }
     }
 

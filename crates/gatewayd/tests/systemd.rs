@@ -206,3 +206,29 @@ fn the_forwarding_thread_gets_its_cpu_and_priority_or_says_why_not() {
     gw.signal(libc::SIGTERM);
     gw.wait_success(&scene);
 }
+
+#[test]
+fn a_notify_socket_that_is_gone_is_a_warning_not_a_failure() {
+    let scene = Scene::new("notify-gone");
+    let config = scene.config("event", &[]);
+    let gone = scene.dir.join("no-such-dir/notify.sock");
+    let mut gw = scene.gateway_with(
+        &config,
+        &[],
+        &[
+            ("NOTIFY_SOCKET", &gone),
+            ("WATCHDOG_USEC", Path::new("100000")),
+        ],
+    );
+    gw.wait_for_log(&scene, "cannot notify the service manager");
+    gw.wait_for_log(&scene, "gatewayd running");
+    // Pinging every 50 ms for a second: warned about a handful of times, not 20.
+    std::thread::sleep(Duration::from_secs(1));
+    let warnings = gw
+        .log_text()
+        .matches("cannot notify the service manager")
+        .count();
+    assert!(warnings <= 6, "{warnings} warnings");
+    gw.signal(libc::SIGTERM);
+    gw.wait_success(&scene);
+}
