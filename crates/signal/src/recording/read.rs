@@ -78,6 +78,9 @@ impl Recording {
     }
 }
 
+/// The longest record accepted in a file shorter than this; see [`read_recording`].
+const MIN_RECORD_LENGTH_LIMIT: usize = 1 << 20;
+
 /// Reads a recording written by [`Recorder`](super::Recorder) (or any MCAP file using the
 /// layout). A file cut short by a crash reads up to its last complete chunk,
 /// with `complete = false`; a file with its footer must read without error.
@@ -103,12 +106,16 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
         // A file cut short reads up to its damage, like one cut mid-chunk.
         bytes = &bytes[..offset];
     }
-    let options = if ends_with_magic {
-        Default::default()
-    } else {
-        mcap::read::Options::IgnoreEndMagic.into()
-    };
-    let stream = mcap::MessageStream::new_with_options(bytes, options).map_err(mcap_err)?;
+    // `MessageStream` sets no record length limit, so a record inside a
+    // compressed chunk could claim any length and the reader would reserve
+    // it (an allocation failure aborts the process). The sans-io reader
+    // takes a limit; no record of a file is longer than the file, save one
+    // that compresses better than that, so the limit is the file's length
+    // with room for small files (found by the `recording` fuzz target).
+    let options = mcap::sans_io::LinearReaderOptions::default()
+        .with_record_length_limit(bytes.len().max(MIN_RECORD_LENGTH_LIMIT))
+        .with_skip_end_magic(!ends_with_magic);
+    let stream = mcap::io::MessageReader::new_with_options(std::io::Cursor::new(bytes), options);
     let mut recording = Recording {
         complete: ends_with_magic,
         ..Recording::default()
