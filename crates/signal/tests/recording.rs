@@ -397,3 +397,30 @@ fn an_in_topic_reads_back_in_sequence_order_with_its_gaps_counted() {
     assert_eq!((got.missing, got.duplicates, got.rejected), (3, 1, 1));
     assert_eq!(got.trace.rate_hz, 1000.0);
 }
+
+#[test]
+fn forged_lengths_and_short_records_the_fuzzer_found_are_errors_not_aborts() {
+    // Each was an abort or a panic in mcap 0.26's reader: a record inside a
+    // zstd chunk claiming a huge length (reserved before reading), and an
+    // attachment too short for its CRC (sliced past its end).
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/recording");
+    for name in [
+        "compressed-record-length-a",
+        "compressed-record-length-b",
+        "short-attachment",
+    ] {
+        let path = corpus.join(name);
+        assert!(path.exists(), "{} is missing", path.display());
+        let dir = tempfile::tempdir().unwrap();
+        let copy = dir.path().join("in.mcap");
+        std::fs::copy(&path, &copy).unwrap();
+        if let Ok(recording) = read_recording(&copy) {
+            assert!(!recording.complete, "{name} has no footer");
+        }
+        // Finished with its end magic, the same file is refused, not read.
+        let mut bytes = std::fs::read(&copy).unwrap();
+        bytes.extend_from_slice(b"\x89MCAP0\r\n");
+        std::fs::write(&copy, &bytes).unwrap();
+        assert!(read_recording(&copy).is_err(), "{name} with an end magic");
+    }
+}

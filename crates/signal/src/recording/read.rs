@@ -106,28 +106,74 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
         // A file cut short reads up to its damage, like one cut mid-chunk.
         bytes = &bytes[..offset];
     }
+    // The file is read record by record through mcap's sans-io reader, and
+    // only the records this layout uses (channels, messages) are parsed:
     // `MessageStream` sets no record length limit, so a record inside a
-    // compressed chunk could claim any length and the reader would reserve
-    // it (an allocation failure aborts the process). The sans-io reader
-    // takes a limit; no record of a file is longer than the file, save one
-    // that compresses better than that, so the limit is the file's length
-    // with room for small files (found by the `recording` fuzz target).
+    // compressed chunk could claim any length and be reserved (an allocation
+    // failure aborts the process), and it parses every record, where a short
+    // attachment panics in mcap 0.26's `parse_record` (both found by the
+    // `recording` fuzz target). No record of a file is longer than the file,
+    // save one that compresses better than that: the limit is the file's
+    // length, with room for small files.
     let options = mcap::sans_io::LinearReaderOptions::default()
         .with_record_length_limit(bytes.len().max(MIN_RECORD_LENGTH_LIMIT))
         .with_skip_end_magic(!ends_with_magic);
-    let stream = mcap::io::MessageReader::new_with_options(std::io::Cursor::new(bytes), options);
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(options);
+    let mut channels: BTreeMap<u16, (String, String)> = BTreeMap::new();
     let mut recording = Recording {
         complete: ends_with_magic,
         ..Recording::default()
     };
-    for message in stream {
-        let message = match message {
-            Ok(m) => m,
+    let mut unread = bytes;
+    while let Some(event) = reader.next_event() {
+        let (opcode, data) = match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(unread.len());
+                reader.insert(n).copy_from_slice(&unread[..n]);
+                reader.notify_read(n);
+                unread = &unread[n..];
+                continue;
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { opcode, data }) => (opcode, data),
             Err(_) if !ends_with_magic => break,
             Err(e) => return Err(mcap_err(e)),
         };
-        let topic = message.channel.topic.as_str();
-        let encoding = message.channel.message_encoding.as_str();
+        let record = match opcode {
+            mcap::records::op::CHANNEL | mcap::records::op::MESSAGE => {
+                mcap::parse_record(opcode, data)
+            }
+            _ => continue,
+        };
+        let record = match record {
+            Ok(record) => record,
+            Err(_) if !ends_with_magic => break,
+            Err(e) => return Err(mcap_err(e)),
+        };
+        let (header, data) = match record {
+            mcap::records::Record::Channel(channel) => {
+                let named = (channel.topic, channel.message_encoding);
+                match channels.get(&channel.id) {
+                    // The summary repeats each channel; a different one under a known id is not.
+                    Some(known) if *known != named => {
+                        return Err(mcap_err(mcap::McapError::ConflictingChannels(named.0)));
+                    }
+                    Some(_) => {}
+                    None => {
+                        channels.insert(channel.id, named);
+                    }
+                }
+                continue;
+            }
+            mcap::records::Record::Message { header, data } => (header, data),
+            _ => continue,
+        };
+        let Some((topic, encoding)) = channels.get(&header.channel_id) else {
+            return Err(mcap_err(mcap::McapError::UnknownChannel(
+                header.sequence,
+                header.channel_id,
+            )));
+        };
+        let (topic, encoding) = (topic.as_str(), encoding.as_str());
         if let Some(sample_topic) = SampleTopic::from_topic(topic) {
             if encoding != SAMPLE_ENCODING {
                 return Err(RecordingError::WrongEncoding {
@@ -137,7 +183,7 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
                 });
             }
             let list = &mut recording.sample_topics[sample_topic.index()];
-            let value = Sample::from_le_bytes(&message.data).map_err(|source| {
+            let value = Sample::from_le_bytes(&data).map_err(|source| {
                 RecordingError::BadSample {
                     path: path.to_owned(),
                     topic: sample_topic.topic(),
@@ -146,8 +192,8 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
                 }
             })?;
             list.push(Recorded {
-                log_time_ns: message.log_time,
-                publish_time_ns: message.publish_time,
+                log_time_ns: header.log_time,
+                publish_time_ns: header.publish_time,
                 value,
             });
         } else if topic == EVENTS_TOPIC || topic == STATS_TOPIC {
@@ -169,14 +215,14 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
                 &mut recording.stats
             };
             let value =
-                serde_json::from_slice(&message.data).map_err(|source| RecordingError::Json {
+                serde_json::from_slice(&data).map_err(|source| RecordingError::Json {
                     topic: static_topic,
                     index: list.len(),
                     source,
                 })?;
             list.push(Recorded {
-                log_time_ns: message.log_time,
-                publish_time_ns: message.publish_time,
+                log_time_ns: header.log_time,
+                publish_time_ns: header.publish_time,
                 value,
             });
         } else {
