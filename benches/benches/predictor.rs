@@ -33,8 +33,9 @@ use criterion::{Criterion, criterion_group};
 use hdrhistogram::Histogram;
 use tactile_benches::{LatencyRecord, Percentiles, thread_cpu_time};
 use tactile_predictor::{
-    Bundle, Engine, GpConfig, LinearExtrapolation, OnlineGpPredictor, OnnxPredictor, Predictor,
-    RefitMode, ZeroOrderHold,
+    Bundle, DEFAULT_HALF_LIFE, Engine, FallbackChain, GpConfig, LinearExtrapolation,
+    OnlineGpPredictor, OnnxPredictor, Predictor, RefitMode, Selection, VarianceBound,
+    ZeroOrderHold,
 };
 use tactile_signal::{Schema, Side};
 
@@ -128,6 +129,29 @@ fn predictors() -> Vec<(&'static str, Box<dyn Predictor>)> {
                 Err(e) => eprintln!("skipping {name}: {e}"),
             }
         }
+    }
+    // The same members chained each way, so the difference is what the
+    // online selection adds to a miss (every member predicts, its prediction
+    // is kept for scoring, then the per-channel choice or weighting).
+    for (name, select) in [
+        ("chain-first", Selection::First),
+        ("chain-lowest-error", Selection::LowestError),
+        ("chain-inverse-error", Selection::InverseError),
+    ] {
+        let mut members: Vec<Box<dyn Predictor>> = Vec::new();
+        if let Ok(p) = OnnxPredictor::load(models_dir().join("operator-fc"), &schema) {
+            members.push(Box::new(p));
+        }
+        members.push(Box::new(
+            LinearExtrapolation::new(CHANNELS, 32).expect("valid line"),
+        ));
+        members.push(Box::new(
+            ZeroOrderHold::new(CHANNELS, 32).expect("valid hold"),
+        ));
+        let chain = FallbackChain::new(members, VarianceBound::Scalar(f64::MAX))
+            .and_then(|c| c.with_selection(select, DEFAULT_HALF_LIFE))
+            .expect("chain");
+        out.push((name, Box::new(chain)));
     }
     out
 }

@@ -4,6 +4,7 @@ use tactile_signal::PredictorId;
 use crate::error::{BuildError, PredictError};
 use crate::history::{History, check_outputs, check_sample};
 use crate::predict::{OutputRejections, Predictor, check_prediction};
+use crate::select::{OnlineScores, Selection};
 
 /// The uncertainty gate's bound on the predictive variance.
 ///
@@ -46,6 +47,14 @@ impl VarianceBound {
                 }
             }
             VarianceBound::Scalar(_) => Ok(()),
+        }
+    }
+
+    /// The bound of channel `c`.
+    fn at(&self, c: usize) -> f64 {
+        match self {
+            VarianceBound::Scalar(b) => *b,
+            VarianceBound::PerChannel(b) => b[c],
         }
     }
 
@@ -96,6 +105,17 @@ pub struct FallbackChain {
     last_ratio: f64,
     /// Member predictions refused for a non-finite output.
     rejections: OutputRejections,
+    /// With an online selection: the members' scores (see [`crate::select`]).
+    select: Option<OnlineScores>,
+    rule: Selection,
+    /// `inverse-error`: a channel's members and weights.
+    weights: Vec<(usize, f64)>,
+    /// Every member's output of the latest call, `[members × len]`, and whether it has one.
+    all_mean: Vec<f64>,
+    all_variance: Vec<f64>,
+    predicted: Vec<bool>,
+    /// The member each channel's latest value came from.
+    channel_source: Vec<usize>,
 }
 
 impl std::fmt::Debug for FallbackChain {
@@ -152,7 +172,57 @@ impl FallbackChain {
             last_source: 0,
             last_ratio: 0.0,
             rejections: OutputRejections::default(),
+            select: None,
+            rule: Selection::First,
+            weights: Vec::new(),
+            all_mean: Vec::new(),
+            all_variance: Vec::new(),
+            predicted: Vec::new(),
+            channel_source: vec![0; channels],
         })
+    }
+
+    /// Chooses among the members by `select` ([`crate::select`]): with
+    /// [`Selection::First`] the chain is unchanged; otherwise every member
+    /// predicts every miss and each channel is published by the online
+    /// rule, its scores' `half_life` in scored substitutes (finite, >= 1).
+    pub fn with_selection(
+        mut self,
+        select: Selection,
+        half_life: f64,
+    ) -> Result<FallbackChain, BuildError> {
+        if select == Selection::First {
+            return Ok(self);
+        }
+        if !(half_life.is_finite() && half_life >= 1.0) {
+            return Err(BuildError::Config {
+                field: "half-life".into(),
+                message: format!(
+                    "must be a finite number >= 1 (scored substitutes), got {half_life}"
+                ),
+            });
+        }
+        let members = self.members.len();
+        self.select = Some(OnlineScores::new(members, self.channels, half_life));
+        self.rule = select;
+        self.all_mean = vec![0.0; members * self.channels];
+        self.all_variance = vec![0.0; members * self.channels];
+        self.predicted = vec![false; members];
+        Ok(self)
+    }
+
+    /// The member each channel's latest prediction came from (indices into
+    /// [`members`](FallbackChain::members)); with `select = "first"` all the same.
+    pub fn channel_sources(&self) -> &[usize] {
+        &self.channel_source
+    }
+
+    /// With an online selection, member `member`'s recent mean squared
+    /// error on `channel` and the substitutes scored; `None` otherwise.
+    pub fn online_error(&self, member: usize, channel: usize) -> Option<(f64, u64)> {
+        self.select
+            .as_ref()
+            .map(|s| (s.error(member, channel), s.scored(member, channel)))
     }
 
     /// The member that produced the latest prediction or forecast (the first
@@ -212,6 +282,161 @@ impl FallbackChain {
     }
 }
 
+impl FallbackChain {
+    /// A member that could not predict (not enough history yet, most
+    /// often) is given the published prediction as its sample `seq`, so its
+    /// history stays in step with the stream instead of restarting at
+    /// the next real sample; a stream that misses every few samples would
+    /// otherwise never let it fill its window. It holds that value as
+    /// real: a late correction of `seq` does not reach it.
+    fn feed_failed(&mut self, seq: u64, published: bool, mean: &[f64]) {
+        for i in 0..self.members.len() {
+            if std::mem::take(&mut self.failed[i]) {
+                let fed = published && self.members[i].observe(seq, mean).is_ok();
+                self.stale[i] = !fed;
+            }
+        }
+    }
+
+    fn predict_selected(
+        &mut self,
+        seq: u64,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        self.run_selected(Some(seq), 1, mean, variance)?;
+        self.ledger.push(seq, &[], true);
+        Ok(())
+    }
+
+    /// An online selection: every member predicts (`seq`: the next sample,
+    /// its predictions kept for scoring) or forecasts `steps`, then each
+    /// channel takes what [`crate::select`]'s rule makes of them.
+    fn run_selected(
+        &mut self,
+        seq: Option<u64>,
+        steps: usize,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        // Taken out for the call, so that the members and the scores borrow apart.
+        let Some(mut scores) = self.select.take() else {
+            return Err(PredictError::NotEnoughHistory {
+                predictor: "fallback chain",
+                needed: 1,
+                have: 0,
+            });
+        };
+        let result = self.run_with_scores(&mut scores, seq, steps, mean, variance);
+        self.select = Some(scores);
+        result
+    }
+
+    fn run_with_scores(
+        &mut self,
+        scores: &mut OnlineScores,
+        seq: Option<u64>,
+        steps: usize,
+        mean: &mut [f64],
+        variance: &mut [f64],
+    ) -> Result<(), PredictError> {
+        let (n, count) = (self.channels, self.members.len());
+        let len = steps * n;
+        if self.all_mean.len() < count * len {
+            self.all_mean.resize(count * len, 0.0);
+            self.all_variance.resize(count * len, 0.0);
+        }
+        if let Some(seq) = seq {
+            scores.begin(seq);
+        }
+        let mut last_error = None;
+        for i in 0..count {
+            self.predicted[i] = false;
+            if self.stale[i] {
+                continue;
+            }
+            let m = &mut self.all_mean[i * len..(i + 1) * len];
+            let v = &mut self.all_variance[i * len..(i + 1) * len];
+            let result = match seq {
+                Some(seq) => self.members[i].predict_next(seq, m, v),
+                None => self.members[i].forecast(steps, m, v),
+            }
+            .and_then(|()| Self::check_member_output(&mut self.rejections, m, v));
+            match result {
+                Ok(()) => {
+                    self.predicted[i] = true;
+                    if let Some(seq) = seq {
+                        scores.record(seq, i, m);
+                    }
+                }
+                Err(e) if Self::member_cannot_predict(&e) => {
+                    self.failed[i] = seq.is_some();
+                    last_error = Some(e);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let Some(last) = (0..count).rev().find(|&i| self.predicted[i]) else {
+            if let Some(seq) = seq {
+                self.feed_failed(seq, false, &[]);
+            }
+            return Err(last_error.unwrap_or(PredictError::NotEnoughHistory {
+                predictor: "fallback chain",
+                needed: 1,
+                have: 0,
+            }));
+        };
+        let mut worst = 0.0_f64;
+        for c in 0..n {
+            let bound = self.bound.at(c);
+            let passes = |i: usize| {
+                (0..steps).all(|r| self.all_variance[i * len + r * n + c] / bound <= 1.0)
+            };
+            let candidates = (0..count).filter(|&i| self.predicted[i] && passes(i));
+            if self.rule == Selection::InverseError {
+                scores.weights(c, candidates.clone(), &mut self.weights);
+            } else {
+                self.weights.clear();
+            }
+            if self.weights.is_empty() {
+                let chosen = scores.best(c, candidates).unwrap_or(last);
+                self.weights.push((chosen, 1.0));
+            }
+            for r in 0..steps {
+                let at = |i: usize| i * len + r * n + c;
+                let mu: f64 = self
+                    .weights
+                    .iter()
+                    .map(|&(i, w)| w * self.all_mean[at(i)])
+                    .sum();
+                let var: f64 = self
+                    .weights
+                    .iter()
+                    .map(|&(i, w)| {
+                        w * (self.all_variance[at(i)] + (self.all_mean[at(i)] - mu).powi(2))
+                    })
+                    .sum();
+                mean[r * n + c] = mu;
+                variance[r * n + c] = var;
+                worst = worst.max(var / bound);
+            }
+            let heaviest = self.weights.iter().max_by(|a, b| a.1.total_cmp(&b.1));
+            self.channel_source[c] = heaviest.map_or(last, |&(i, _)| i);
+        }
+        // The wire carries one predictor per sample: the member most channels came from.
+        let votes = |i: usize| self.channel_source.iter().filter(|&&s| s == i).count();
+        let majority = (0..count)
+            .max_by_key(|&i| (votes(i), std::cmp::Reverse(i)))
+            .unwrap_or(last);
+        self.last_source = majority;
+        self.last_ratio = worst;
+        if let Some(seq) = seq {
+            self.feed_failed(seq, true, &mean[..n]);
+        }
+        Ok(())
+    }
+}
+
 impl Predictor for FallbackChain {
     fn id(&self) -> PredictorId {
         self.last_source()
@@ -246,6 +471,9 @@ impl Predictor for FallbackChain {
         let n = self.channels;
         check_outputs(mean, variance, n)?;
         self.ledger.check_next(seq)?;
+        if self.select.is_some() {
+            return self.predict_selected(seq, mean, variance);
+        }
         let mut chosen: Option<(usize, f64)> = None;
         let mut last_error = None;
         let count = self.members.len();
@@ -279,23 +507,13 @@ impl Predictor for FallbackChain {
                 Err(e) => return Err(e),
             }
         }
-        // A member that could not predict (not enough history yet, most
-        // often) is given the chosen prediction as its sample `seq`, so its
-        // history stays in step with the stream instead of restarting at
-        // the next real sample; a stream that misses every few samples would
-        // otherwise never let it fill its window. It holds that value as
-        // real: a late correction of `seq` does not reach it.
-        for i in 0..count {
-            if std::mem::take(&mut self.failed[i]) {
-                let fed = chosen.is_some() && self.members[i].observe(seq, &mean[..n]).is_ok();
-                self.stale[i] = !fed;
-            }
-        }
+        self.feed_failed(seq, chosen.is_some(), &mean[..n]);
         match chosen {
             Some((i, ratio)) => {
                 self.ledger.push(seq, &[], true);
                 self.last_source = i;
                 self.last_ratio = ratio;
+                self.channel_source.fill(i);
                 Ok(())
             }
             None => Err(last_error.unwrap_or(PredictError::NotEnoughHistory {
@@ -314,6 +532,9 @@ impl Predictor for FallbackChain {
     ) -> Result<(), PredictError> {
         let len = steps * self.channels;
         check_outputs(mean, variance, len)?;
+        if self.select.is_some() {
+            return self.run_selected(None, steps, mean, variance);
+        }
         if self.scratch_mean.len() < len {
             self.scratch_mean.resize(len, 0.0);
             self.scratch_variance.resize(len, 0.0);
@@ -359,6 +580,9 @@ impl Predictor for FallbackChain {
     fn correct(&mut self, seq: u64, values: &[f64]) -> Result<(), PredictError> {
         self.check_values(seq, values)?;
         self.ledger.correct(seq, &[])?;
+        if let Some(scores) = &mut self.select {
+            scores.score(seq, values);
+        }
         for (member, stale) in self.members.iter_mut().zip(&mut self.stale) {
             match member.correct(seq, values) {
                 // The member was fed the chain's prediction for `seq` as real.
@@ -392,6 +616,10 @@ impl Predictor for FallbackChain {
             member.reset();
         }
         self.stale.iter_mut().for_each(|s| *s = false);
+        if let Some(scores) = &mut self.select {
+            // The members' errors stay: they say how good each is on this stream.
+            scores.forget_pending();
+        }
         self.last_source = 0;
         self.last_ratio = 0.0;
     }

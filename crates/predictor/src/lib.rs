@@ -2,7 +2,9 @@
 //! [`Predictor`] trait — zero-order hold, linear extrapolation, the online
 //! Gaussian process, and ONNX networks from a model bundle (FC, ResNet on a
 //! window; LSTM streaming) — plus a [`FallbackChain`] with an uncertainty
-//! gate and the gateway's [`PredictorSpec`].
+//! gate (the first member that passes, or per channel an online choice
+//! from the members' recent errors against the late truths: [`select`]) and the
+//! gateway's [`PredictorSpec`].
 //!
 //! # History
 //!
@@ -87,6 +89,7 @@ mod gp;
 mod history;
 mod onnx;
 mod predict;
+pub mod select;
 mod spec;
 
 pub use bundle::{
@@ -99,4 +102,5 @@ pub use extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrderHol
 pub use gp::{GpConfig, GpTarget, OnlineGpPredictor, RefitMode};
 pub use onnx::{LSTM_REPLAY, OnnxPredictor};
 pub use predict::{OutputRejections, Predictor, check_prediction};
-pub use spec::{GpSpec, PredictorSpec, build};
+pub use select::{Selection, WEIGHT_RATIO};
+pub use spec::{DEFAULT_HALF_LIFE, GpSpec, PredictorSpec, build};

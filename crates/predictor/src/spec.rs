@@ -10,6 +10,7 @@ use crate::extrapolate::{DEFAULT_RESIDUAL_WINDOW, LinearExtrapolation, ZeroOrder
 use crate::gp::{GpConfig, GpTarget, OnlineGpPredictor, RefitMode};
 use crate::onnx::OnnxPredictor;
 use crate::predict::Predictor;
+use crate::select::Selection;
 
 // Fields of enum variants cannot take their defaults from an `impl Default`.
 fn default_residual_window() -> usize {
@@ -29,6 +30,7 @@ fn no_gate() -> VarianceBound {
 /// ```toml
 /// kind = "chain"
 /// variance-bound = 0.01            # or one per channel: [0.01, 0.01, ...]; omitted: no gate
+/// select = "first"                 # or per channel "lowest-error" / "inverse-error" (half-life = 200)
 /// members = [
 ///   { kind = "onnx", bundle = "models/operator-resnet", optional = true },
 ///   { kind = "gp", window = 100, refit-every = 10 },
@@ -78,8 +80,24 @@ pub enum PredictorSpec {
         /// The uncertainty gate; omitted, none.
         #[serde(default = "no_gate")]
         variance_bound: VarianceBound,
+        /// How the published prediction is chosen among the members.
+        #[serde(default)]
+        select: Selection,
+        /// `select = "lowest-error"` or `"inverse-error"`: the half-life of
+        /// a member's error score, in scored substitutes.
+        #[serde(default = "default_half_life")]
+        half_life: f64,
     },
 }
+
+fn default_half_life() -> f64 {
+    DEFAULT_HALF_LIFE
+}
+
+/// The default half-life of the online selection's scores: a few
+/// hundred substitutes, so a member's score follows a change of regime
+/// (free motion to contact) within a second or so of misses at 30 % loss.
+pub const DEFAULT_HALF_LIFE: f64 = 200.0;
 
 /// The online GP's settings in a [`PredictorSpec`]; every field is
 /// optional, defaults as [`GpConfig::default`].
@@ -322,6 +340,8 @@ fn build_at(
         PredictorSpec::Chain {
             members,
             variance_bound,
+            select,
+            half_life,
         } => {
             let mut built = Vec::with_capacity(members.len());
             for (i, member) in members.iter().enumerate() {
@@ -335,6 +355,7 @@ fn build_at(
                 }
             }
             return FallbackChain::new(built, variance_bound.clone())
+                .and_then(|chain| chain.with_selection(*select, *half_life))
                 .map(|p| Box::new(p) as _)
                 .map_err(|e| within(prefix, e));
         }

@@ -3,7 +3,7 @@
 use proptest::prelude::*;
 use tactile_predictor::{
     BuildError, FallbackChain, GpTarget, LinearExtrapolation, OutputRejections, PredictError,
-    Predictor, PredictorSpec, VarianceBound, ZeroOrderHold, build,
+    Predictor, PredictorSpec, Selection, VarianceBound, WEIGHT_RATIO, ZeroOrderHold, build,
 };
 use tactile_signal::{PredictorId, Schema, Side};
 
@@ -304,4 +304,240 @@ proptest! {
             }
         }
     }
+}
+
+const HALF_LIFE: f64 = 3.0;
+
+fn selecting(bound: VarianceBound) -> FallbackChain {
+    chain(bound)
+        .with_selection(Selection::LowestError, HALF_LIFE)
+        .unwrap()
+}
+
+proptest! {
+    /// `select = "lowest-error"`: each channel's published value is the
+    /// prediction of the member a reference scoring picks (the lowest
+    /// exponentially weighted squared error against the late truths among
+    /// the members that pass the gate on that channel, unscored last, ties
+    /// to the earlier; the last member when none passes), and every member
+    /// sees the stream as it would alone.
+    #[test]
+    fn lowest_error_publishes_per_channel_the_member_a_reference_score_picks(
+        calls in proptest::collection::vec(call(), 1..60), bound in 0.01f64..10.0,
+    ) {
+        let mut c = selecting(VarianceBound::Scalar(bound));
+        let mut alone: Vec<Box<dyn Predictor>> = vec![
+            Box::new(LinearExtrapolation::new(2, 8).unwrap()),
+            Box::new(ZeroOrderHold::new(2, 8).unwrap()),
+        ];
+        let alpha = 1.0 - 0.5_f64.powf(1.0 / HALF_LIFE);
+        let mut error = [[f64::NAN; 2]; 2];
+        let mut pending: std::collections::HashMap<u64, Vec<[f64; 2]>> = Default::default();
+        let mut predicted = Vec::new();
+        let mut seq = 0u64;
+        for first in [[0.0, 1.0], [0.5, -1.0]] {
+            c.observe(seq, &first).unwrap();
+            alone.iter_mut().for_each(|p| p.observe(seq, &first).unwrap());
+            seq += 1;
+        }
+        let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+        for call in calls {
+            match call {
+                Call::Observe(x) => {
+                    c.observe(seq, &[x, -x]).unwrap();
+                    alone.iter_mut().for_each(|p| p.observe(seq, &[x, -x]).unwrap());
+                    seq += 1;
+                }
+                Call::Predict => {
+                    c.predict_next(seq, &mut m, &mut v).unwrap();
+                    let mut means = Vec::new();
+                    let mut passes = Vec::new();
+                    for p in alone.iter_mut() {
+                        let (mut pm, mut pv) = ([0.0; 2], [0.0; 2]);
+                        p.predict_next(seq, &mut pm, &mut pv).unwrap();
+                        means.push(pm);
+                        passes.push(pv.map(|var| var / bound <= 1.0));
+                    }
+                    for ch in 0..2 {
+                        let rank = |i: usize| if error[i][ch].is_nan() { f64::INFINITY } else { error[i][ch] };
+                        let mut best: Option<usize> = None;
+                        for i in (0..2).filter(|&i| passes[i][ch]) {
+                            if best.is_none_or(|b| rank(i) < rank(b)) {
+                                best = Some(i);
+                            }
+                        }
+                        let chosen = best.unwrap_or(1);
+                        prop_assert_eq!(m[ch], means[chosen][ch]);
+                        prop_assert_eq!(c.channel_sources()[ch], chosen);
+                    }
+                    pending.insert(seq, means);
+                    predicted.push(seq);
+                    seq += 1;
+                }
+                Call::Correct { back, value } => {
+                    let Some(&late) = predicted.iter().rev().nth(back) else {
+                        continue;
+                    };
+                    predicted.retain(|&s| s != late);
+                    c.correct(late, &[value, value]).unwrap();
+                    alone.iter_mut().for_each(|p| p.correct(late, &[value, value]).unwrap());
+                    if let Some(means) = pending.remove(&late) {
+                        for (i, pm) in means.iter().enumerate() {
+                            for ch in 0..2 {
+                                let e = (pm[ch] - value).powi(2);
+                                let old = error[i][ch];
+                                error[i][ch] = if old.is_nan() { e } else { old + alpha * (e - old) };
+                                prop_assert_eq!(c.online_error(i, ch).unwrap().0, error[i][ch]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+proptest! {
+    /// `select = "inverse-error"`: each channel's published mean is the
+    /// weighted mean of the gated members within `WEIGHT_RATIO` of the
+    /// lowest error, weights `1 / E`, and its variance the mixture's; with
+    /// no member scored, the `lowest-error` rule (chain order).
+    #[test]
+    fn inverse_error_publishes_the_weighted_mean_of_the_members_near_the_best(
+        calls in proptest::collection::vec(call(), 1..60), bound in 0.01f64..10.0,
+    ) {
+        let mut c = chain(VarianceBound::Scalar(bound))
+            .with_selection(Selection::InverseError, HALF_LIFE)
+            .unwrap();
+        let mut alone: Vec<Box<dyn Predictor>> = vec![
+            Box::new(LinearExtrapolation::new(2, 8).unwrap()),
+            Box::new(ZeroOrderHold::new(2, 8).unwrap()),
+        ];
+        let mut predicted = Vec::new();
+        let mut seq = 0u64;
+        for first in [[0.0, 1.0], [0.5, -1.0]] {
+            c.observe(seq, &first).unwrap();
+            alone.iter_mut().for_each(|p| p.observe(seq, &first).unwrap());
+            seq += 1;
+        }
+        let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+        for call in calls {
+            match call {
+                Call::Observe(x) => {
+                    c.observe(seq, &[x, -x]).unwrap();
+                    alone.iter_mut().for_each(|p| p.observe(seq, &[x, -x]).unwrap());
+                    seq += 1;
+                }
+                Call::Predict => {
+                    c.predict_next(seq, &mut m, &mut v).unwrap();
+                    let mut out = Vec::new();
+                    for p in alone.iter_mut() {
+                        let (mut pm, mut pv) = ([0.0; 2], [0.0; 2]);
+                        p.predict_next(seq, &mut pm, &mut pv).unwrap();
+                        out.push((pm, pv));
+                    }
+                    for ch in 0..2 {
+                        let gated: Vec<usize> = (0..2).filter(|&i| out[i].1[ch] / bound <= 1.0).collect();
+                        let error = |i: usize| c.online_error(i, ch).unwrap().0;
+                        let best = gated.iter().map(|&i| error(i)).filter(|e| e.is_finite()).min_by(f64::total_cmp);
+                        let weights: Vec<(usize, f64)> = match best {
+                            None => {
+                                // Unscored: the first gated member, else the last.
+                                vec![(gated.first().copied().unwrap_or(1), 1.0)]
+                            }
+                            Some(b) => {
+                                let w: Vec<(usize, f64)> = gated.iter()
+                                    .filter(|&&i| error(i) <= WEIGHT_RATIO * b)
+                                    .map(|&i| (i, if b == 0.0 { f64::from(error(i) == 0.0) } else { b / error(i) }))
+                                    .filter(|&(_, w)| w > 0.0)
+                                    .collect();
+                                let total: f64 = w.iter().map(|(_, w)| w).sum();
+                                w.into_iter().map(|(i, w)| (i, w / total)).collect()
+                            }
+                        };
+                        let mu: f64 = weights.iter().map(|&(i, w)| w * out[i].0[ch]).sum();
+                        let var: f64 = weights.iter().map(|&(i, w)| w * (out[i].1[ch] + (out[i].0[ch] - mu).powi(2))).sum();
+                        prop_assert!((m[ch] - mu).abs() <= 1e-12 * (1.0 + mu.abs()), "{} vs {}", m[ch], mu);
+                        prop_assert!((v[ch] - var).abs() <= 1e-12 * (1.0 + var.abs()), "{} vs {}", v[ch], var);
+                    }
+                    predicted.push(seq);
+                    seq += 1;
+                }
+                Call::Correct { back, value } => {
+                    let Some(&late) = predicted.iter().rev().nth(back) else {
+                        continue;
+                    };
+                    predicted.retain(|&s| s != late);
+                    c.correct(late, &[value, value]).unwrap();
+                    alone.iter_mut().for_each(|p| p.correct(late, &[value, value]).unwrap());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn lowest_error_beats_every_member_when_each_is_best_on_a_channel() {
+    // Channel 0 is a ramp (the line is exact, the hold lags by the slope);
+    // channel 1 alternates +-1 (the hold errs by 2, the line by 4).
+    let row = |k: u64| [2.0 * k as f64, if k % 2 == 0 { 1.0 } else { -1.0 }];
+    let run = |p: &mut dyn Predictor| {
+        let mut sq = [0.0; 2];
+        let mut late: Vec<u64> = Vec::new();
+        let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
+        for k in 0..3000u64 {
+            // Each missed sample's truth arrives three samples late.
+            while late.first().is_some_and(|&s| s + 3 <= k) {
+                let s = late.remove(0);
+                p.correct(s, &row(s)).unwrap();
+            }
+            if k >= 10 && k % 4 == 1 {
+                p.predict_next(k, &mut m, &mut v).unwrap();
+                for c in 0..2 {
+                    sq[c] += (m[c] - row(k)[c]).powi(2);
+                }
+                late.push(k);
+            } else {
+                p.observe(k, &row(k)).unwrap();
+            }
+        }
+        sq
+    };
+    let mut linear = LinearExtrapolation::new(2, 8).unwrap();
+    let mut zoh = ZeroOrderHold::new(2, 8).unwrap();
+    let mut first = chain(VarianceBound::Scalar(f64::MAX));
+    let mut select = selecting(VarianceBound::Scalar(f64::MAX));
+    let (l, z, f, s) = (
+        run(&mut linear),
+        run(&mut zoh),
+        run(&mut first),
+        run(&mut select),
+    );
+    assert_eq!(f, l, "select = first with no gate is the first member");
+    assert_eq!(select.channel_sources(), [0, 1]);
+    for c in 0..2 {
+        assert!(
+            s[c] <= l[c].min(z[c]) * 1.01,
+            "channel {c}: {s:?} vs {l:?} / {z:?}"
+        );
+    }
+    let total = |e: [f64; 2]| e[0] + e[1];
+    assert!(total(s) < 0.9 * total(l).min(total(z)), "{s:?} {l:?} {z:?}");
+}
+
+#[test]
+fn the_selection_and_its_half_life_parse_and_are_checked_by_name() {
+    let spec = parse("kind = \"chain\"\nselect = \"lowest-error\"\nhalf-life = 50\nmembers = [{ kind = \"linear\" }, { kind = \"zoh\" }]")
+        .unwrap();
+    let schema = Schema::one_dof(Side::Operator);
+    build(&spec, &schema).unwrap();
+    let bad = parse("kind = \"chain\"\nselect = \"lowest-error\"\nhalf-life = 0.5\nmembers = [{ kind = \"zoh\" }]").unwrap();
+    match build(&bad, &schema).map(drop) {
+        Err(BuildError::Config { field, .. }) => assert_eq!(field, "half-life"),
+        other => panic!("expected half-life named, got {other:?}"),
+    }
+    let weighted = parse("kind = \"chain\"\nselect = \"inverse-error\"\nmembers = [{ kind = \"linear\" }, { kind = \"zoh\" }]")
+        .unwrap();
+    build(&weighted, &schema).unwrap();
+    assert!(parse("kind = \"chain\"\nselect = \"best\"\nmembers = [{ kind = \"zoh\" }]").is_err());
 }

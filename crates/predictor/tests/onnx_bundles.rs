@@ -449,6 +449,8 @@ fn a_bundle_trained_at_another_rate_is_refused_by_the_rate_check() {
             optional: false,
         }],
         variance_bound: tactile_predictor::VarianceBound::Scalar(1.0),
+        select: tactile_predictor::Selection::First,
+        half_life: tactile_predictor::DEFAULT_HALF_LIFE,
     };
     spec.check_sample_rate(500.0).unwrap();
     let err = spec.check_sample_rate(1000.0).unwrap_err().to_string();

@@ -3,7 +3,7 @@
 
 use std::fmt::{self, Write as _};
 
-use tactile_predictor::{GpSpec, GpTarget, PredictorSpec, RefitMode, VarianceBound};
+use tactile_predictor::{GpSpec, GpTarget, PredictorSpec, RefitMode, Selection, VarianceBound};
 
 use super::{Config, DirectionConfig, WaitStrategy};
 
@@ -176,6 +176,9 @@ fn write_spec(out: &mut String, spec: &PredictorSpec, indent: &str) -> fmt::Resu
         PredictorSpec::Chain {
             members,
             variance_bound,
+            select,
+            half_life,
+            ..
         } => {
             let gate = match variance_bound {
                 VarianceBound::Scalar(b) if *b == f64::MAX => "no variance gate".to_owned(),
@@ -186,7 +189,19 @@ fn write_spec(out: &mut String, spec: &PredictorSpec, indent: &str) -> fmt::Resu
                     format!("a member whose variance exceeds {b:?} (per channel) falls through")
                 }
             };
-            writeln!(out, "chain, first able member predicts; {gate}")?;
+            match select {
+                Selection::LowestError => writeln!(
+                    out,
+                    "chain, per channel the member with the lowest recent error \
+                     (half-life {half_life} substitutes); {gate}"
+                )?,
+                Selection::InverseError => writeln!(
+                    out,
+                    "chain, per channel the inverse-error weighted mean of the members \
+                     near the lowest recent error (half-life {half_life} substitutes); {gate}"
+                )?,
+                _ => writeln!(out, "chain, first able member predicts; {gate}")?,
+            }
             let absent = spec.absent_bundles();
             let deeper = format!("{indent}   ");
             for (i, member) in members.iter().enumerate() {

@@ -570,3 +570,46 @@ fn realtime_settings_are_off_by_default_and_checked_when_given() {
         Err(ConfigError::Parse { .. }) | Err(ConfigError::Invalid { .. })
     ));
 }
+
+#[test]
+fn a_chain_selecting_online_is_described_and_its_half_life_checked() {
+    let c = parse(&adding(
+        "operator.predictor",
+        "select = \"lowest-error\"\nhalf-life = 50",
+    ))
+    .expect("valid");
+    let text = c.summary();
+    assert!(
+        text.contains(
+            "per channel the member with the lowest recent error (half-life 50 substitutes)"
+        ),
+        "{text}"
+    );
+    assert!(
+        c.operator
+            .predictor
+            .check(&c.operator.params.schema)
+            .is_ok()
+    );
+    let weighted =
+        parse(&adding("operator.predictor", "select = \"inverse-error\"")).expect("valid");
+    let text = weighted.summary();
+    assert!(
+        text.contains("inverse-error weighted mean") && text.contains("half-life 200"),
+        "{text}"
+    );
+    let bad = adding(
+        "operator.predictor",
+        "select = \"lowest-error\"\nhalf-life = 0",
+    );
+    let err = match parse(&bad) {
+        Ok(c) => c
+            .operator
+            .predictor
+            .check(&c.operator.params.schema)
+            .unwrap_err()
+            .to_string(),
+        Err(e) => e.to_string(),
+    };
+    assert!(err.contains("half-life"), "{err}");
+}
