@@ -9,7 +9,7 @@ import pytest
 from tactile.cli import main
 from tactile.data import load_recording
 
-SUBCOMMANDS = ["simulate", "import", "sfv", "train", "export", "evaluate", "report"]
+SUBCOMMANDS = ["simulate", "import", "sfv", "train", "export", "evaluate", "tune", "results", "report"]
 
 
 @pytest.mark.parametrize("sub", SUBCOMMANDS)

@@ -266,6 +266,13 @@ def cmd_evaluate(args) -> int:
     opts = EvalOptions(architectures=args.arch.split(","), seeds=args.seeds, epochs=args.epochs,
                        methods=args.methods.split(",") if args.methods else None,
                        max_train_windows=args.max_windows, min_keep=args.min_keep)
+    if args.tuned:
+        from tactile.tune import load_tuned
+
+        try:
+            opts.tuned = load_tuned(args.tuned, rec)
+        except ValueError as e:
+            raise CliError(f"--tuned: {e}") from e
     try:
         rows, info = evaluate_recording(rec, opts, progress=True)
     except ValueError as e:
@@ -278,6 +285,47 @@ def cmd_evaluate(args) -> int:
     (out / f"{rec.name}.md").write_text(table)
     print(table)
     print(f"wrote {out / (rec.name + '.csv')} ({len(rows)} rows) and {out / (rec.name + '.md')}")
+    return 0
+
+
+def cmd_tune(args) -> int:
+    from tactile.evaluate import EvalOptions
+    from tactile.tune import tune_recording
+
+    rec = _recording(args)
+    base = EvalOptions(architectures=args.arch.split(","), epochs=args.epochs,
+                       methods=args.methods.split(","), max_train_windows=args.max_windows)
+    try:
+        doc = tune_recording(rec, base, quick=args.quick, progress=True)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n")
+    for key, choice in doc["choices"].items():
+        print(f"{key}: {choice['settings']} (validation NRMSE {choice['val_nrmse']:.4f})")
+    print(f"wrote {out} ({len(doc['trials'])} trials, {doc['seconds']:.0f} s); "
+          f"use it with `tactile evaluate --tuned {out}`")
+    return 0
+
+
+def cmd_results(args) -> int:
+    from tactile.data import TASKS
+    from tactile.results import ResultsOptions, run_results
+
+    traces = args.traces.split(",")
+    for t in traces:
+        if t != "real" and t not in TASKS:
+            raise CliError(f"--traces: unknown trace {t!r}; expected 'real' or one of {', '.join(TASKS)}")
+    opts = ResultsOptions(traces=traces, architectures=args.arch.split(","), seeds=args.seeds,
+                          epochs=args.epochs, max_train_windows=args.max_windows, seconds=args.seconds,
+                          ablation=args.ablation, quick=args.quick, small_grid=args.small_grid)
+    try:
+        run_results(Path(args.out), Path(args.work), opts)
+    except FileNotFoundError as e:
+        raise CliError(f"{e}: the real trace is missing (see docs/datasets.md)") from e
+    except ValueError as e:
+        raise CliError(str(e)) from e
     return 0
 
 
@@ -396,8 +444,34 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--min-keep", type=int, default=6,
                    help="the + methods' SFV selection keeps at least this many channels (gp-sfv: "
                         "phi >= 0.1 alone)")
+    s.add_argument("--tuned", help="the settings `tactile tune` chose on the validation split (its JSON)")
     s.add_argument("--out", required=True)
     s.set_defaults(func=cmd_evaluate)
+
+    s = sub.add_parser("tune", help="choose every open setting on the validation split (JSON for evaluate)")
+    _add_source(s)
+    s.add_argument("--arch", default="fc")
+    s.add_argument("--methods", default="gp-sfv,lefo,gp-nn,gp-sfv+,lefo+,gp-nn+",
+                   help="comma-separated network methods (default the paper's three and their + forms)")
+    s.add_argument("--epochs", type=int, default=40, help="the epoch budget (candidates: it and half of it)")
+    s.add_argument("--max-windows", type=int, default=12000, help="training windows per model")
+    s.add_argument("--quick", action="store_true", help="two candidates per setting")
+    s.add_argument("--out", required=True, help="the JSON record of every trial and the choices")
+    s.set_defaults(func=cmd_tune)
+
+    s = sub.add_parser("results", help="docs/results.md: tune on validation, evaluate on test, render")
+    s.add_argument("--out", default="docs/results.md")
+    s.add_argument("--work", default="target/results", help="rows and tuning records (default target/results)")
+    s.add_argument("--traces", default="real", help="comma-separated: real and/or task names (default real)")
+    s.add_argument("--arch", default="fc,resnet")
+    s.add_argument("--seeds", type=int, default=10)
+    s.add_argument("--epochs", type=int, default=40)
+    s.add_argument("--max-windows", type=int, default=12000, help="training windows per model")
+    s.add_argument("--seconds", type=float, default=60.0, help="a simulated task's length in s")
+    s.add_argument("--ablation", action="store_true", help="also GP+SFV (paper) with each switch on alone")
+    s.add_argument("--quick", action="store_true", help="CI size: a slice of the real trace, two candidates")
+    s.add_argument("--small-grid", action="store_true", help="tune two candidates per setting")
+    s.set_defaults(func=cmd_results)
 
     s = sub.add_parser("inspect", help="what a trace file holds: schema, rate, duration, gaps, ranges, split")
     s.add_argument("file")

@@ -33,12 +33,15 @@ import csv
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from tactile._core import ChannelStats, Normalisation, score_forecasts, windows_between_gaps
 from tactile.data import Recording, split_rows
+
+if TYPE_CHECKING:
+    from tactile.sfv import SubsetTable
 
 __all__ = ["METHODS", "EvalOptions", "channel_metrics", "evaluate_recording", "nrmse_table", "read_rows",
            "write_rows"]
@@ -82,13 +85,23 @@ class EvalOptions:
     max_train_windows: int = 12000
     gp_history: int = 200
     gp_n_opt: int = 150
-    sfv_scorer: str = "gp"
+    # The SFV value function of the paper's gp-sfv ("trained", the paper's) and of the "+" methods.
+    sfv_value: str = "trained"
+    sfv_value_plus: str = "gp-scorer"
     threshold: float = 0.1
     # The "+" methods' selection keeps at least this many channels; the paper's: phi >= threshold alone.
     min_keep: int = 6
     threads: int = 1
     # TrainConfig fields set for every network method (e.g. {"optimizer": "adam"}): an ablation.
     overrides: dict = field(default_factory=dict)
+    # Per "method/arch", the settings `tactile tune` chose on the validation split: TrainConfig
+    # fields, and for the SFV methods `threshold` / `min_keep` of their selection.
+    tuned: dict = field(default_factory=dict)
+    # The network seeds are first_seed .. first_seed + seeds - 1; the deterministic methods'
+    # rows carry first_seed (the simulator seed of a simulated trace), so rows pair by seed.
+    first_seed: int = 0
+    # Which split is scored: "test" (the evaluation, read once) or "validation" (tuning).
+    part: str = "test"
 
 
 @dataclass
@@ -105,9 +118,18 @@ class _Stream:
     origins: np.ndarray  # row of each window's first target
 
 
-def _stream(rec: Recording, side: str, window: int, horizon: int) -> _Stream:
+PARTS = ("validation", "test")
+# What a tuned setting may name beyond TrainConfig's fields: the SFV selection's.
+SELECTION_KEYS = ("threshold", "min_keep")
+
+
+def _stream(rec: Recording, side: str, window: int, horizon: int, part: str = "test") -> _Stream:
+    """The windows of ``part`` (:data:`PARTS`), whose history may reach back into the split before."""
+    if part not in PARTS:
+        raise ValueError(f"unknown split {part!r}; expected one of {PARTS}")
     trace = rec.side(side)
-    train, _, (start, stop) = split_rows(len(trace))
+    train, validation, test = split_rows(len(trace))
+    start, stop = validation if part == "validation" else test
     normaliser = Normalisation.fit(trace, *train)
     gaps = rec.gaps_of(side)
     x, _, rows, _ = windows_between_gaps(trace, start, stop, window, horizon, gaps, stride=horizon,
@@ -133,10 +155,13 @@ def _rows(trace, side, method, arch, seed, channels, m, n) -> list[dict]:
 
 def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False,
                        selections: dict | None = None) -> tuple[list[dict], dict]:
-    """All methods on every side of ``rec``; returns metric rows and run information.
+    """All methods on every side of ``rec``, scored on ``opts.part`` (the test split unless
+    tuning); returns metric rows and run information.
 
     ``selections`` maps a side to its SFV-selected channel indices; when
-    absent they are computed with the ``opts.sfv_scorer`` scorer.
+    absent they come from the value function ``opts.sfv_value`` (the paper's
+    gp-sfv) or ``opts.sfv_value_plus`` (the ``+`` methods), with the
+    threshold and ``min_keep`` that ``opts.tuned`` gives the method.
     """
     from tqdm.auto import tqdm
 
@@ -154,7 +179,7 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
     for side, trace in rec.sides.items():
         side_info: dict = {"train_seconds": {}}
         info["sides"][side] = side_info
-        s = _stream(rec, side, w, hz)
+        s = _stream(rec, side, w, hz, opts.part)
         y = s.truth
         chans = list(trace.schema.names)
         all_cols = list(range(len(chans)))
@@ -167,11 +192,11 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
 
         x_all = s.x
         if "zoh" in methods:
-            emit("zoh", "-", 0, np.repeat(x_all[:, -1:, :], hz, 1), None)
+            emit("zoh", "-", opts.first_seed, np.repeat(x_all[:, -1:, :], hz, 1), None)
         if "linear" in methods:
             slope = x_all[:, -1, :] - x_all[:, -2, :]
             steps = np.arange(1, hz + 1)[None, :, None]
-            emit("linear", "-", 0, x_all[:, -1:, :] + steps * slope[:, None, :], None)
+            emit("linear", "-", opts.first_seed, x_all[:, -1:, :] + steps * slope[:, None, :], None)
         if "gp" in methods:
             t0 = time.perf_counter()
             data = prepare(rec, side, all_cols, w, hz, opts.max_train_windows)
@@ -180,36 +205,64 @@ def evaluate_recording(rec: Recording, opts: EvalOptions, progress: bool = False
             gp.optimise(data.train_x, data.train_y, n_opt=opts.gp_n_opt, seed=0)
             out = online_gp_forecast(gp, s.norm, s.origins, w, history=opts.gp_history)
             side_info["gp_seconds"] = time.perf_counter() - t0
-            emit("gp", "-", 0, out.mean, out.var)
-        # The paper's selection (phi >= threshold) and the "+" one (at least min_keep channels).
-        side_sel: dict[str, list[int]] = {}
-        need = {"paper": "gp-sfv" in methods, "plus": any(m in methods for m in ("gp-sfv+", "lefo-sfv"))}
-        if side in selections:
-            side_sel = {"paper": list(selections[side]), "plus": list(selections[side])}
-        elif any(need.values()):
-            from tactile.sfv import score_subsets_gp, sfv_result
+            emit("gp", "-", opts.first_seed, out.mean, out.var)
+        table_cache: dict[str, SubsetTable] = {}
 
-            t0 = time.perf_counter()
-            table = score_subsets_gp(rec, side, progress=progress)
-            side_info["sfv_seconds"] = time.perf_counter() - t0
-            for kind, wanted in need.items():
-                if wanted:
-                    res = sfv_result(table, opts.threshold, opts.min_keep if kind == "plus" else None)
-                    side_info["sfv" if kind == "plus" else "sfv_paper"] = res
-                    side_sel[kind] = [chans.index(c) for c in res["selected"]]
-        for kind, chosen in side_sel.items():
-            side_info["selected" if kind == "plus" else "selected_paper"] = [chans[i] for i in chosen]
+        def selection(method: str, settings: dict) -> list[int] | None:
+            """The SFV channels of ``method`` (None for a method that reads every history)."""
+            if method not in ("gp-sfv", "gp-sfv+", "lefo-sfv"):
+                return None
+            if side in selections:
+                return list(selections[side])
+            paper = method == "gp-sfv"
+            value = opts.sfv_value if paper else opts.sfv_value_plus
+            threshold = float(settings.get("threshold", opts.threshold))
+            min_keep = None if paper else settings.get("min_keep", opts.min_keep)
+            if value not in table_cache:
+                t0 = time.perf_counter()
+                table_cache[value] = _cached_table(value, rec, side, progress)
+                side_info.setdefault("sfv_seconds", {})[value] = time.perf_counter() - t0
+            from tactile.sfv import sfv_result
+
+            res = sfv_result(table_cache[value], threshold, None if min_keep is None else int(min_keep))
+            side_info.setdefault("sfv_results", {})[f"{value}, {res['rule']}"] = res
+            # The report's SFV table and figure read the last selection of each kind.
+            side_info["sfv_paper" if paper else "sfv"] = res
+            return [chans.index(c) for c in res["selected"]]
+
         jobs = [(m, a, seed) for m in methods if m in NN_METHODS
-                for a in opts.architectures for seed in range(opts.seeds)]
+                for a in opts.architectures for seed in range(opts.first_seed, opts.first_seed + opts.seeds)]
         for method, arch, seed in tqdm(jobs, desc=f"{rec.name} {side}", disable=not progress):
-            cfg = method_config(method, **{**opts.overrides, "architecture": arch, "epochs": opts.epochs,
+            settings = dict(opts.tuned.get(f"{method}/{arch}", {}))
+            sel = selection(method, settings)
+            train_settings = {k: v for k, v in settings.items() if k not in SELECTION_KEYS}
+            cfg = method_config(method, **{**train_settings, **opts.overrides, "architecture": arch,
+                                           "epochs": train_settings.get("epochs", opts.epochs),
                                            "seed": seed, "max_train_windows": opts.max_train_windows,
                                            "threads": opts.threads, "progress": False})
-            sel = side_sel.get("paper" if method == "gp-sfv" else "plus")
             mean_n, var_n, secs = _train_and_predict(rec, side, method, cfg, sel, s, w)
             side_info["train_seconds"].setdefault(f"{method}/{arch}", []).append(secs)
+            if sel is not None:
+                side_info.setdefault("selected_by_job", {})[f"{method}/{arch}"] = [chans[i] for i in sel]
+                side_info["selected" if method != "gp-sfv" else "selected_paper"] = [chans[i] for i in sel]
             emit(method, arch, seed, mean_n, var_n)
     return rows, info
+
+
+_TABLES: dict = {}
+
+
+def _cached_table(value: str, rec: Recording, side: str, progress: bool) -> SubsetTable:
+    """The SFV subset scores of one side (tuning trials and the evaluation share them)."""
+    from tactile.data import data_digest
+    from tactile.sfv import score_subsets
+
+    key = (value, side, data_digest(rec.side(side).data))
+    if key not in _TABLES:
+        if len(_TABLES) >= 16:
+            _TABLES.pop(next(iter(_TABLES)))
+        _TABLES[key] = score_subsets(value, rec, side, progress=progress)
+    return _TABLES[key]
 
 
 def _train_and_predict(rec, side, method, cfg, selected, s: _Stream, window: int):
