@@ -183,14 +183,13 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
                 });
             }
             let list = &mut recording.sample_topics[sample_topic.index()];
-            let value = Sample::from_le_bytes(&data).map_err(|source| {
-                RecordingError::BadSample {
+            let value =
+                Sample::from_le_bytes(&data).map_err(|source| RecordingError::BadSample {
                     path: path.to_owned(),
                     topic: sample_topic.topic(),
                     index: list.len(),
                     source,
-                }
-            })?;
+                })?;
             list.push(Recorded {
                 log_time_ns: header.log_time,
                 publish_time_ns: header.publish_time,
@@ -214,12 +213,11 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
             } else {
                 &mut recording.stats
             };
-            let value =
-                serde_json::from_slice(&data).map_err(|source| RecordingError::Json {
-                    topic: static_topic,
-                    index: list.len(),
-                    source,
-                })?;
+            let value = serde_json::from_slice(&data).map_err(|source| RecordingError::Json {
+                topic: static_topic,
+                index: list.len(),
+                source,
+            })?;
             list.push(Recorded {
                 log_time_ns: header.log_time,
                 publish_time_ns: header.publish_time,
