@@ -12,9 +12,11 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
-use crate::direction::Direction;
+use crate::direction::{Direction, SWAP_CATCH_UP};
 use crate::realtime;
-use crate::reload::{Reload, build_pair, panic_message, spawn_reload};
+use crate::reload::{
+    MAX_CATCH_UP_ROUNDS, Reload, build_pair, panic_message, spawn_catch_up, spawn_reload,
+};
 use crate::service::ServiceManager;
 use crate::sink::Sink;
 use tactile_signal::Side;
@@ -573,8 +575,22 @@ impl State {
             let replays = [self.directions[0].replay(), self.directions[1].replay()];
             house.reload = Some(spawn_reload(&self.config, replays));
         }
-        if let Some(Reload { rx, .. }) = &house.reload {
+        if let Some(Reload { rx, rounds, .. }) = &house.reload {
+            let rounds = *rounds;
             match rx.try_recv() {
+                Ok(Ok((pair, replays)))
+                    if rounds < MAX_CATCH_UP_ROUNDS
+                        && (0..2)
+                            .any(|i| self.directions[i].catch_up(&replays[i]) > SWAP_CATCH_UP) =>
+                {
+                    // Too much was published while it was built to feed here.
+                    let since = [
+                        self.directions[0].replay_since(&replays[0]),
+                        self.directions[1].replay_since(&replays[1]),
+                    ];
+                    let workers = self.config.realtime.worker_cpus.clone();
+                    house.reload = Some(spawn_catch_up(pair, since, workers, rounds + 1));
+                }
                 Ok(Ok(([op, rb], replays))) => {
                     let mut old = Vec::with_capacity(2);
                     for (i, p) in [op, rb].into_iter().enumerate() {

@@ -121,7 +121,7 @@ pub use counters::{DirectionCounters, REJECT_REASONS};
 pub use describe::describe;
 pub use direction::{
     Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope,
-    REJECT_REPORT_NS, Replay, SafetyParams, SafetyReason, StreamParams,
+    REJECT_REPORT_NS, Replay, SWAP_CATCH_UP, SafetyParams, SafetyReason, StreamParams,
 };
 pub use gateway::{Control, ExitReason, Gateway, GatewayError, Summary};
 pub use ipc::{

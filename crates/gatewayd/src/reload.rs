@@ -20,12 +20,19 @@ pub(crate) fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], Cha
 /// on SIGHUP, with the outputs they were fed.
 pub(crate) type Rebuilt = Result<([Box<dyn Predictor>; 2], [Replay; 2]), ChainError>;
 
-/// A reload in progress: its answer, and its thread (joined for the panic
-/// message when it ends without one).
+/// A reload in progress: its answer, its thread (joined for the panic
+/// message when it ends without one), and the catch-up rounds it has had.
 pub(crate) struct Reload {
     pub(crate) rx: Receiver<Rebuilt>,
     pub(crate) thread: std::thread::JoinHandle<()>,
+    pub(crate) rounds: u32,
 }
+
+/// Catch-up rounds on the reload thread before the swap takes whatever is
+/// left: each round feeds what was published during the previous one, so
+/// the backlog shrinks by the ratio of feeding to publishing (about 50x for
+/// a network chain) and two rounds are the norm.
+pub(crate) const MAX_CATCH_UP_ROUNDS: u32 = 4;
 
 pub(crate) fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
     let (tx, rx) = std::sync::mpsc::channel();
@@ -40,7 +47,31 @@ pub(crate) fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
         });
         let _ = tx.send(built);
     });
-    Reload { rx, thread }
+    Reload {
+        rx,
+        thread,
+        rounds: 0,
+    }
+}
+
+/// Another round: feeds `pair` the outputs published since they were last
+/// fed (`replays`, from [`crate::Direction::replay_since`]) off the
+/// forwarding thread, and answers as [`spawn_reload`] does.
+pub(crate) fn spawn_catch_up(
+    mut pair: [Box<dyn Predictor>; 2],
+    replays: [Replay; 2],
+    workers: Vec<usize>,
+    rounds: u32,
+) -> Reload {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let thread = std::thread::spawn(move || {
+        realtime::pin_current_thread(&workers, "reload thread");
+        for (p, r) in pair.iter_mut().zip(&replays) {
+            r.feed(p.as_mut());
+        }
+        let _ = tx.send(Ok((pair, replays)));
+    });
+    Reload { rx, thread, rounds }
 }
 
 /// The text a panic carried, if it was a string.

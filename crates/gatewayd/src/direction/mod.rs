@@ -24,7 +24,7 @@ use crate::counters::DirectionCounters;
 use crate::score::OnlineScore;
 pub use gate::Envelope;
 use reorder::{Pending, ReorderBuffer};
-pub use replay::Replay;
+pub use replay::{Replay, SWAP_CATCH_UP};
 use safety::{Budget, Hold, Release};
 pub use safety::{SafetyParams, SafetyReason};
 use schedule::ArrivalSchedule;

@@ -13,18 +13,41 @@ pub struct Replay {
     session: u64,
     next: u64,
     channels: usize,
+    /// Whether [`feed`](Replay::feed) starts the predictor afresh: false
+    /// for the outputs since an earlier replay ([`Direction::replay_since`]).
+    from_start: bool,
     rows: Vec<(u64, [f64; MAX_CHANNELS])>,
 }
 
 impl Replay {
-    /// Resets `predictor` and feeds it the outputs, oldest first.
+    /// Feeds `predictor` the outputs, oldest first (reset first unless this
+    /// replay continues an earlier one).
     pub fn feed(&self, predictor: &mut dyn Predictor) {
-        predictor.reset();
+        if self.from_start {
+            predictor.reset();
+        }
         for (seq, values) in &self.rows {
             let _ = predictor.observe(*seq, &values[..self.channels]);
         }
     }
+
+    /// The outputs it holds.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Whether it holds no output.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
 }
+
+/// A swap feeds the new predictor on the forwarding thread the outputs
+/// published since its replay; above this many, the gateway hands it back
+/// to the reload thread with [`Direction::replay_since`] first. At ~20 µs an
+/// output for a network chain (the reload bench), this keeps the swap's
+/// stall a fraction of a sample period.
+pub const SWAP_CATCH_UP: u64 = 8;
 
 impl Direction {
     /// The recent outputs of the running session, for a predictor being
@@ -42,7 +65,43 @@ impl Direction {
             session: self.metrics.counters.sessions,
             next: self.session.as_ref().map_or(0, |s| s.next_out),
             channels: self.channels,
+            from_start: true,
             rows,
+        }
+    }
+
+    /// The outputs a swap after `replay` would feed on the forwarding
+    /// thread (the whole session's if a new one began since).
+    pub fn catch_up(&self, replay: &Replay) -> u64 {
+        match &self.session {
+            Some(s) if replay.session == self.metrics.counters.sessions => s
+                .next_out
+                .saturating_sub(replay.next.max(s.schedule.start_sequence())),
+            Some(s) => s.next_out - s.schedule.start_sequence(),
+            None => 0,
+        }
+    }
+
+    /// The outputs published since `replay`, for a predictor already fed
+    /// it (a fresh [`replay`](Direction::replay) if a new session began).
+    pub fn replay_since(&self, replay: &Replay) -> Replay {
+        let Some(s) = &self.session else {
+            return self.replay();
+        };
+        if replay.session != self.metrics.counters.sessions {
+            return self.replay();
+        }
+        let first = s.schedule.start_sequence().max(replay.next);
+        Replay {
+            session: replay.session,
+            next: s.next_out,
+            channels: self.channels,
+            from_start: false,
+            rows: self
+                .outputs
+                .recent(first, s.next_out)
+                .map(|rec| (rec.sequence, rec.values))
+                .collect(),
         }
     }
 

@@ -422,3 +422,38 @@ fn a_predictor_fed_off_thread_takes_over_with_the_samples_published_meanwhile() 
     assert_eq!(twelve.predictor, PredictorId::Linear as u8);
     assert!((twelve.values[0] - real(12).values[0]).abs() < 1e-12);
 }
+
+#[test]
+fn a_catch_up_round_feeds_what_was_published_since_so_the_swap_feeds_nothing() {
+    let mut d = direction(50);
+    let mut sink = Collect::default();
+    for k in 0..10 {
+        d.on_sample(k * MS, &real(k), &mut sink);
+    }
+    let replay = d.replay();
+    let mut fresh: Box<dyn Predictor> = Box::new(LinearExtrapolation::new(9, 32).unwrap());
+    replay.feed(fresh.as_mut());
+    for k in 10..30 {
+        d.on_sample(k * MS, &real(k), &mut sink);
+    }
+    assert_eq!(d.catch_up(&replay), 20);
+    let since = d.replay_since(&replay);
+    assert_eq!(since.len(), 20);
+    since.feed(fresh.as_mut()); // continues: no reset
+    assert_eq!(d.catch_up(&since), 0);
+    // Feeding an empty continuation must not reset what the predictor has.
+    let nothing = d.replay_since(&since);
+    assert!(nothing.is_empty());
+    nothing.feed(fresh.as_mut());
+    d.swap_predictor(fresh, &nothing, 30 * MS, &mut sink);
+    d.poll(30 * MS + MS / 2 + 1, &mut sink);
+    let thirty = sink.out.last().unwrap();
+    assert_eq!(thirty.sequence, 30);
+    assert_eq!(thirty.predictor, PredictorId::Linear as u8);
+    assert!(
+        (thirty.values[0] - real(30).values[0]).abs() < 1e-12,
+        "the line through 10..30 extrapolates exactly: {} vs {}",
+        thirty.values[0],
+        real(30).values[0]
+    );
+}
