@@ -12,9 +12,9 @@
 //! arrive meanwhile through, runs the gateway's catch-up rounds (the
 //! outputs published meanwhile fed on the reload thread too, until at most
 //! `SWAP_CATCH_UP` are left), and times the swap. For comparison it also
-//! times doing the whole rebuild on the forwarding thread (build, feed,
-//! swap), which is what a reload would stall forwarding by without the
-//! reload thread.
+//! times, in the same run, the swap without the catch-up rounds and the
+//! whole rebuild on the forwarding thread (build, feed, swap), which is what
+//! a reload would stall forwarding by without the reload thread.
 //!
 //! `cargo run --release -p tactile-benches --example reload_swap [-- RELOADS]`
 //! (from the repository root; reads `../shared/data/iotactilesim/sDB.txt`).
@@ -83,7 +83,8 @@ fn main() {
     while k < WARMUP {
         step(&mut d, &mut sink, &mut k);
     }
-    let (mut off_thread, mut swap, mut inline) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut off_thread, mut swap, mut no_rounds, mut inline) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut caught_up, mut rounds) = (0u64, 0u32);
     for _ in 0..reloads {
         // The reload thread: build and feed.
@@ -119,6 +120,23 @@ fn main() {
         let t1 = Instant::now();
         let old = d.swap_predictor(fresh, &replay, k * MS, &mut sink);
         swap.push(t1.elapsed().as_secs_f64() * 1e6);
+        drop(old);
+        for _ in 0..200 {
+            step(&mut d, &mut sink, &mut k);
+        }
+        // The same reload without catch-up rounds: the swap feeds all that
+        // was published while the chain was built.
+        let replay = d.replay();
+        let t = Instant::now();
+        let mut fresh = build(dir).expect("chain");
+        replay.feed(fresh.as_mut());
+        let during = (t.elapsed().as_secs_f64() * 1e3).ceil() as u64;
+        for _ in 0..during {
+            step(&mut d, &mut sink, &mut k);
+        }
+        let t1 = Instant::now();
+        let old = d.swap_predictor(fresh, &replay, k * MS, &mut sink);
+        no_rounds.push(t1.elapsed().as_secs_f64() * 1e6);
         drop(old);
         for _ in 0..200 {
             step(&mut d, &mut sink, &mut k);

@@ -136,8 +136,8 @@ impl OnlineScores {
                 continue;
             }
             let at = (s * self.members + m) * self.channels;
-            for c in 0..self.channels {
-                let e = (self.means[at + c] - truth[c]).powi(2);
+            for (c, truth) in truth[..self.channels].iter().enumerate() {
+                let e = (self.means[at + c] - truth).powi(2);
                 let i = m * self.channels + c;
                 let old = self.error[i];
                 self.error[i] = if old.is_nan() {

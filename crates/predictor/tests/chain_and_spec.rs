@@ -480,7 +480,7 @@ proptest! {
 fn lowest_error_beats_every_member_when_each_is_best_on_a_channel() {
     // Channel 0 is a ramp (the line is exact, the hold lags by the slope);
     // channel 1 alternates +-1 (the hold errs by 2, the line by 4).
-    let row = |k: u64| [2.0 * k as f64, if k % 2 == 0 { 1.0 } else { -1.0 }];
+    let row = |k: u64| [2.0 * k as f64, if k.is_multiple_of(2) { 1.0 } else { -1.0 }];
     let run = |p: &mut dyn Predictor| {
         let mut sq = [0.0; 2];
         let mut late: Vec<u64> = Vec::new();
