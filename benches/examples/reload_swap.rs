@@ -168,6 +168,10 @@ fn main() {
         summary(&mut swap)
     );
     println!(
+        "forwarding thread, swap without catch-up rounds: {}",
+        summary(&mut no_rounds)
+    );
+    println!(
         "all of it on the forwarding thread:     {}",
         summary(&mut inline)
     );

@@ -248,6 +248,22 @@ fn call() -> impl Strategy<Value = Call> {
     ]
 }
 
+/// The chain's members standing alone, and `c` and them fed the same two
+/// first samples; returns them and the next sequence.
+fn started(c: &mut FallbackChain) -> (Vec<Box<dyn Predictor>>, u64) {
+    let mut alone: Vec<Box<dyn Predictor>> = vec![
+        Box::new(LinearExtrapolation::new(2, 8).unwrap()),
+        Box::new(ZeroOrderHold::new(2, 8).unwrap()),
+    ];
+    for (seq, first) in [[0.0, 1.0], [0.5, -1.0]].iter().enumerate() {
+        c.observe(seq as u64, first).unwrap();
+        alone
+            .iter_mut()
+            .for_each(|p| p.observe(seq as u64, first).unwrap());
+    }
+    (alone, 2)
+}
+
 proptest! {
     /// Members that can always predict see the stream as they would alone,
     /// and the chain returns the first whose variance passes the gate (the
@@ -257,17 +273,8 @@ proptest! {
         calls in proptest::collection::vec(call(), 1..40), bound in 0.01f64..10.0,
     ) {
         let mut c = chain(VarianceBound::Scalar(bound));
-        let mut alone: Vec<Box<dyn Predictor>> = vec![
-            Box::new(LinearExtrapolation::new(2, 8).unwrap()),
-            Box::new(ZeroOrderHold::new(2, 8).unwrap()),
-        ];
+        let (mut alone, mut seq) = started(&mut c);
         let mut predicted = Vec::new();
-        let mut seq = 0u64;
-        for first in [[0.0, 1.0], [0.5, -1.0]] {
-            c.observe(seq, &first).unwrap();
-            alone.iter_mut().for_each(|p| p.observe(seq, &first).unwrap());
-            seq += 1;
-        }
         let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
         for call in calls {
             match call {
@@ -326,20 +333,11 @@ proptest! {
         calls in proptest::collection::vec(call(), 1..60), bound in 0.01f64..10.0,
     ) {
         let mut c = selecting(VarianceBound::Scalar(bound));
-        let mut alone: Vec<Box<dyn Predictor>> = vec![
-            Box::new(LinearExtrapolation::new(2, 8).unwrap()),
-            Box::new(ZeroOrderHold::new(2, 8).unwrap()),
-        ];
+        let (mut alone, mut seq) = started(&mut c);
         let alpha = 1.0 - 0.5_f64.powf(1.0 / HALF_LIFE);
         let mut error = [[f64::NAN; 2]; 2];
         let mut pending: std::collections::HashMap<u64, Vec<[f64; 2]>> = Default::default();
         let mut predicted = Vec::new();
-        let mut seq = 0u64;
-        for first in [[0.0, 1.0], [0.5, -1.0]] {
-            c.observe(seq, &first).unwrap();
-            alone.iter_mut().for_each(|p| p.observe(seq, &first).unwrap());
-            seq += 1;
-        }
         let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
         for call in calls {
             match call {
@@ -409,17 +407,8 @@ proptest! {
         let mut c = chain(VarianceBound::Scalar(bound))
             .with_selection(Selection::InverseError, HALF_LIFE)
             .unwrap();
-        let mut alone: Vec<Box<dyn Predictor>> = vec![
-            Box::new(LinearExtrapolation::new(2, 8).unwrap()),
-            Box::new(ZeroOrderHold::new(2, 8).unwrap()),
-        ];
+        let (mut alone, mut seq) = started(&mut c);
         let mut predicted = Vec::new();
-        let mut seq = 0u64;
-        for first in [[0.0, 1.0], [0.5, -1.0]] {
-            c.observe(seq, &first).unwrap();
-            alone.iter_mut().for_each(|p| p.observe(seq, &first).unwrap());
-            seq += 1;
-        }
         let (mut m, mut v) = ([0.0; 2], [0.0; 2]);
         for call in calls {
             match call {
