@@ -2,7 +2,6 @@ use std::cell::Cell;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::TryRecvError;
 use std::time::Duration;
 
 use iceoryx2::identifiers::UniquePublisherId;
@@ -12,11 +11,9 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
-use crate::direction::{Direction, SWAP_CATCH_UP};
+use crate::direction::Direction;
 use crate::realtime;
-use crate::reload::{
-    MAX_CATCH_UP_ROUNDS, Reload, build_pair, panic_message, spawn_catch_up, spawn_reload,
-};
+use crate::reload::{Reload, build_pair, drop_off_thread, poll_reload, spawn_reload};
 use crate::service::ServiceManager;
 use crate::sink::Sink;
 use tactile_signal::Side;
@@ -575,59 +572,23 @@ impl State {
             let replays = [self.directions[0].replay(), self.directions[1].replay()];
             house.reload = Some(spawn_reload(&self.config, replays));
         }
-        if let Some(Reload { rx, rounds, .. }) = &house.reload {
-            let rounds = *rounds;
-            match rx.try_recv() {
-                Ok(Ok((pair, replays)))
-                    if rounds < MAX_CATCH_UP_ROUNDS
-                        && (0..2)
-                            .any(|i| self.directions[i].catch_up(&replays[i]) > SWAP_CATCH_UP) =>
-                {
-                    // Too much was published while it was built to feed here.
-                    let since = [
-                        self.directions[0].replay_since(&replays[0]),
-                        self.directions[1].replay_since(&replays[1]),
-                    ];
-                    let workers = self.config.realtime.worker_cpus.clone();
-                    house.reload = Some(spawn_catch_up(pair, since, workers, rounds + 1));
+        let workers = &self.config.realtime.worker_cpus;
+        match poll_reload(&mut house.reload, &self.directions, workers) {
+            Some(Ok(([op, rb], replays))) => {
+                let mut old = Vec::with_capacity(2);
+                for (i, p) in [op, rb].into_iter().enumerate() {
+                    let (dir, mut sink) = self.sink(ports, i);
+                    old.push(dir.swap_predictor(p, &replays[i], now, &mut sink));
                 }
-                Ok(Ok(([op, rb], replays))) => {
-                    let mut old = Vec::with_capacity(2);
-                    for (i, p) in [op, rb].into_iter().enumerate() {
-                        let (dir, mut sink) = self.sink(ports, i);
-                        old.push(dir.swap_predictor(p, &replays[i], now, &mut sink));
-                    }
-                    // Dropping a GP waits for its refit thread: not here.
-                    let workers = self.config.realtime.worker_cpus.clone();
-                    std::thread::spawn(move || {
-                        realtime::pin_current_thread(&workers, "predictor drop thread");
-                        drop(old);
-                    });
-                    house.reload = None;
-                    self.service.ready();
-                }
-                Ok(Err(e)) => {
-                    tracing::error!("reload failed, keeping the running predictors: {e}");
-                    self.reload_failures += 1;
-                    house.reload = None;
-                    self.service.ready();
-                }
-                Err(TryRecvError::Empty) => {}
-                Err(TryRecvError::Disconnected) => {
-                    // The thread ended without an answer: it panicked.
-                    let why = house
-                        .reload
-                        .take()
-                        .and_then(|r| r.thread.join().err())
-                        .map(panic_message)
-                        .unwrap_or_default();
-                    tracing::error!(
-                        "reload thread panicked, keeping the running predictors: {why}"
-                    );
-                    self.reload_failures += 1;
-                    self.service.ready();
-                }
+                drop_off_thread(old, self.config.realtime.worker_cpus.clone());
+                self.service.ready();
             }
+            Some(Err(why)) => {
+                tracing::error!("{why}");
+                self.reload_failures += 1;
+                self.service.ready();
+            }
+            None => {}
         }
         if now >= house.next_stats_ns {
             house.next_stats_ns = now + house.stats_ns;

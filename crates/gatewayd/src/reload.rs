@@ -2,12 +2,12 @@
 //! from disk) and fed the recent outputs on a thread of their own, so the
 //! forwarding loop only swaps them in at a sample boundary.
 
-use std::sync::mpsc::Receiver;
+use std::sync::mpsc::{Receiver, TryRecvError};
 
 use tactile_predictor::Predictor;
 
 use crate::config::Config;
-use crate::direction::Replay;
+use crate::direction::{Direction, Replay, SWAP_CATCH_UP};
 use crate::predictors::{ChainError, build};
 use crate::realtime;
 
@@ -18,7 +18,10 @@ pub(crate) fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], Cha
 
 /// Predictors rebuilt and fed the recent outputs off the forwarding thread
 /// on SIGHUP, with the outputs they were fed.
-pub(crate) type Rebuilt = Result<([Box<dyn Predictor>; 2], [Replay; 2]), ChainError>;
+pub(crate) type Rebuilt = Result<Ready, ChainError>;
+
+/// Both directions' new predictors and the outputs they were fed.
+pub(crate) type Ready = ([Box<dyn Predictor>; 2], [Replay; 2]);
 
 /// A reload in progress: its answer, its thread (joined for the panic
 /// message when it ends without one), and the catch-up rounds it has had.
@@ -32,7 +35,7 @@ pub(crate) struct Reload {
 /// left: each round feeds what was published during the previous one, so
 /// the backlog shrinks by the ratio of feeding to publishing (about 50x for
 /// a network chain) and two rounds are the norm.
-pub(crate) const MAX_CATCH_UP_ROUNDS: u32 = 4;
+const MAX_CATCH_UP_ROUNDS: u32 = 4;
 
 pub(crate) fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
     let (tx, rx) = std::sync::mpsc::channel();
@@ -54,10 +57,63 @@ pub(crate) fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
     }
 }
 
+/// Where a reload in progress stands: `None` while it runs (a catch-up
+/// round started here counts as running); the predictors and their replays
+/// once they are ready to swap in; the reason when it failed. Either answer
+/// ends the reload (`reload` becomes `None`).
+pub(crate) fn poll_reload(
+    reload: &mut Option<Reload>,
+    directions: &[Direction; 2],
+    workers: &[usize],
+) -> Option<Result<Ready, String>> {
+    let r = reload.as_ref()?;
+    let answer = match r.rx.try_recv() {
+        Err(TryRecvError::Empty) => return None,
+        Ok(Ok((pair, replays)))
+            if r.rounds < MAX_CATCH_UP_ROUNDS
+                && (0..2).any(|i| directions[i].catch_up(&replays[i]) > SWAP_CATCH_UP) =>
+        {
+            // Too much was published while it was built to feed on the forwarding thread.
+            let since = [
+                directions[0].replay_since(&replays[0]),
+                directions[1].replay_since(&replays[1]),
+            ];
+            *reload = Some(spawn_catch_up(pair, since, workers.to_vec(), r.rounds + 1));
+            return None;
+        }
+        Ok(Ok(ready)) => Ok(ready),
+        Ok(Err(e)) => Err(format!(
+            "reload failed, keeping the running predictors: {e}"
+        )),
+        // The thread ended without an answer: it panicked.
+        Err(TryRecvError::Disconnected) => {
+            let why = reload
+                .take()
+                .and_then(|r| r.thread.join().err())
+                .map(panic_message)
+                .unwrap_or_default();
+            Err(format!(
+                "reload thread panicked, keeping the running predictors: {why}"
+            ))
+        }
+    };
+    *reload = None;
+    Some(answer)
+}
+
+/// Drops the predictors a swap replaced on a thread of their own: dropping
+/// a GP waits for its refit thread, which the forwarding loop must not.
+pub(crate) fn drop_off_thread(old: Vec<Box<dyn Predictor>>, workers: Vec<usize>) {
+    std::thread::spawn(move || {
+        realtime::pin_current_thread(&workers, "predictor drop thread");
+        drop(old);
+    });
+}
+
 /// Another round: feeds `pair` the outputs published since they were last
 /// fed (`replays`, from [`crate::Direction::replay_since`]) off the
 /// forwarding thread, and answers as [`spawn_reload`] does.
-pub(crate) fn spawn_catch_up(
+fn spawn_catch_up(
     mut pair: [Box<dyn Predictor>; 2],
     replays: [Replay; 2],
     workers: Vec<usize>,
