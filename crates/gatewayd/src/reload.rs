@@ -138,3 +138,103 @@ pub(crate) fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
         .or_else(|| payload.downcast_ref::<String>().cloned())
         .unwrap_or_else(|| "a non-string panic".to_owned())
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+    use std::time::{Duration, Instant};
+
+    use tactile_predictor::{BuildError, ZeroOrderHold};
+
+    use super::*;
+
+    fn directions() -> [Direction; 2] {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../edge.toml");
+        let c = Config::load(&shipped).expect("the shipped edge.toml");
+        [&c.operator, &c.robot].map(|d| {
+            let n = d.params.schema.len();
+            Direction::new(
+                d.params.clone(),
+                Box::new(ZeroOrderHold::new(n, 8).unwrap()),
+            )
+        })
+    }
+
+    fn answering(answer: impl FnOnce() -> Rebuilt + Send + 'static) -> Option<Reload> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || {
+            let _ = tx.send(answer());
+        });
+        Some(Reload {
+            rx,
+            thread,
+            rounds: 0,
+        })
+    }
+
+    /// Polls until the reload answers (or 10 s pass).
+    fn answer(reload: &mut Option<Reload>, d: &[Direction; 2]) -> Option<Result<Ready, String>> {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(10) {
+            if let Some(a) = poll_reload(reload, d, &[]) {
+                return Some(a);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        None
+    }
+
+    #[test]
+    fn a_reload_thread_that_panics_is_a_failure_naming_the_panic_and_ends_the_reload() {
+        let d = directions();
+        let mut reload = answering(|| panic!("bundle exploded"));
+        let why = answer(&mut reload, &d)
+            .expect("an answer")
+            .map(drop)
+            .unwrap_err();
+        assert!(
+            why.contains("panicked") && why.contains("bundle exploded"),
+            "{why}"
+        );
+        assert!(reload.is_none());
+        assert!(poll_reload(&mut reload, &d, &[]).is_none());
+    }
+
+    #[test]
+    fn a_build_that_fails_is_a_failure_naming_the_field_and_ends_the_reload() {
+        let d = directions();
+        let mut reload = answering(|| {
+            Err(ChainError::Predictor {
+                side: "robot".into(),
+                source: Box::new(BuildError::Config {
+                    field: "members[0].bundle".into(),
+                    message: "gone".into(),
+                }),
+            })
+        });
+        let why = answer(&mut reload, &d)
+            .expect("an answer")
+            .map(drop)
+            .unwrap_err();
+        assert!(
+            why.contains("reload failed") && why.contains("robot.predictor"),
+            "{why}"
+        );
+        assert!(reload.is_none());
+    }
+
+    #[test]
+    fn predictors_with_nothing_to_catch_up_are_ready_at_once() {
+        let d = directions();
+        let replays = [d[0].replay(), d[1].replay()];
+        let mut reload = answering(move || {
+            let pair: [Box<dyn Predictor>; 2] = [
+                Box::new(ZeroOrderHold::new(9, 8).unwrap()),
+                Box::new(ZeroOrderHold::new(9, 8).unwrap()),
+            ];
+            Ok((pair, replays))
+        });
+        assert!(matches!(answer(&mut reload, &d), Some(Ok(_))));
+        assert!(reload.is_none());
+    }
+}

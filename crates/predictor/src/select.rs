@@ -283,5 +283,15 @@ mod tests {
         s.score(0, &[0.0]);
         s.weights(0, 0..2, &mut out);
         assert_eq!(out, vec![(1, 1.0)]);
+        // An error that overflowed to infinity counts as unscored; weights stay finite.
+        let mut s = OnlineScores::new(2, 1, 1.0);
+        s.begin(0);
+        s.record(0, 0, &[1e200]);
+        s.record(0, 1, &[1.0]);
+        s.score(0, &[0.0]);
+        assert!(s.error(0, 0).is_infinite());
+        s.weights(0, 0..2, &mut out);
+        assert_eq!(out, vec![(1, 1.0)]);
+        assert_eq!(s.best(0, 0..2), Some(1));
     }
 }

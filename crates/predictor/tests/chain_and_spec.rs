@@ -525,6 +525,14 @@ fn the_selection_and_its_half_life_parse_and_are_checked_by_name() {
         Err(BuildError::Config { field, .. }) => assert_eq!(field, "half-life"),
         other => panic!("expected half-life named, got {other:?}"),
     }
+    for worst in ["nan", "inf", "-inf", "0", "-1"] {
+        let bad = parse(&format!("kind = \"chain\"\nselect = \"inverse-error\"\nhalf-life = {worst}\nmembers = [{{ kind = \"zoh\" }}]"))
+            .unwrap();
+        assert!(
+            matches!(build(&bad, &schema).map(drop), Err(BuildError::Config { ref field, .. }) if field == "half-life"),
+            "half-life = {worst} must be refused by name"
+        );
+    }
     let weighted = parse("kind = \"chain\"\nselect = \"inverse-error\"\nmembers = [{ kind = \"linear\" }, { kind = \"zoh\" }]")
         .unwrap();
     build(&weighted, &schema).unwrap();
