@@ -15,6 +15,7 @@ it is ``--schema`` or the one built-in schema with that many channels.
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -38,6 +39,7 @@ from tactile._core import (
 from tactile._core import simulate as _simulate
 
 __all__ = [
+    "read_json_record",
     "FORMATS",
     "RESAMPLE",
     "SCHEMAS",
@@ -327,3 +329,17 @@ def view(trace: Trace, schema: Schema) -> Trace:
         return trace.view(schema)
     except TactileError as e:
         raise ValueError(str(e)) from e
+
+
+def read_json_record(path: str | Path, fmt: str, what: str) -> dict:
+    """A JSON record this package wrote, checked by its ``format`` field: a file that cannot be
+    read or parsed, or has another format, is a ``ValueError`` naming the file and ``what`` it
+    should have been."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: cannot read the {what} ({e})") from e
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        found = doc.get("format") if isinstance(doc, dict) else None
+        raise ValueError(f"{path}: `format` is {found!r}, expected {fmt!r}")
+    return doc

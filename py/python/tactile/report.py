@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile.data import TASKS, Recording, load_recording, real_trace_path, simulate
+from tactile.data import TASKS, Recording, load_recording, read_json_record, real_trace_path, simulate
 from tactile.evaluate import METHODS, EvalOptions, evaluate_recording, read_rows, write_rows
 
 __all__ = ["run_report", "render"]
@@ -121,13 +121,7 @@ def read_latency(path: Path) -> dict:
     """The Rust predictor bench's record: ``predictors[subject][clock][operation]`` =
     ``{calls, p50_ns, p99_ns, p999_ns, max_ns}`` (clock ``wall`` or ``thread_cpu``), plus
     ``machine`` and ``unix_time``; a file in another format is a ``ValueError`` naming it."""
-    try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: cannot read the latency record ({e})") from e
-    if not isinstance(doc, dict) or doc.get("format") != LATENCY_FORMAT:
-        raise ValueError(f"{path}: `format` is {doc.get('format') if isinstance(doc, dict) else None!r}, "
-                         f"expected {LATENCY_FORMAT!r}")
+    doc = read_json_record(path, LATENCY_FORMAT, "latency record")
     table: dict = {}
     for i, row in enumerate(doc.get("rows", [])):
         try:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile.data import Recording, data_digest
+from tactile.data import Recording, data_digest, read_json_record
 from tactile.evaluate import NN_METHODS, EvalOptions, evaluate_recording
 
 __all__ = ["FORMAT", "GRIDS", "grid_for", "load_tuned", "tune_recording", "validation_score"]
@@ -128,13 +128,7 @@ def load_tuned(path: str | Path, rec: Recording | None = None) -> dict[str, dict
     :attr:`tactile.evaluate.EvalOptions.tuned`; with ``rec``, the record must have been made on
     the same data (a ``ValueError`` otherwise: settings tuned on another trace would be used
     unseen)."""
-    try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: cannot read the tuning record ({e})") from e
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ValueError(f"{path}: `format` is {doc.get('format') if isinstance(doc, dict) else None!r}, "
-                         f"expected {FORMAT!r}")
+    doc = read_json_record(path, FORMAT, "tuning record")
     if rec is not None:
         mine = {s: data_digest(t.data) for s, t in rec.sides.items()}
         if doc.get("digest") != mine:
