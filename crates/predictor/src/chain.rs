@@ -203,7 +203,20 @@ impl FallbackChain {
             });
         }
         let members = self.members.len();
-        self.select = Some(OnlineScores::new(members, self.channels, half_life));
+        let scores = OnlineScores::new(members, self.channels, half_life);
+        self.select = Some(if select == Selection::Stacked {
+            if members < 2 {
+                return Err(BuildError::Config {
+                    field: "select".into(),
+                    message: "\"stacked\" combines the members about the last one: \
+                              it needs at least two members"
+                        .into(),
+                });
+            }
+            scores.stacked()
+        } else {
+            scores
+        });
         self.rule = select;
         self.all_mean = vec![0.0; members * self.channels];
         self.all_variance = vec![0.0; members * self.channels];
@@ -393,6 +406,28 @@ impl FallbackChain {
                 (0..steps).all(|r| self.all_variance[i * len + r * n + c] / bound <= 1.0)
             };
             let candidates = (0..count).filter(|&i| self.predicted[i] && passes(i));
+            // `stacked`: only with every member's prediction, as it was
+            // fitted, and only where the combination stays finite.
+            if let Some(stack) = scores
+                .stack()
+                .filter(|_| candidates.clone().count() == count)
+            {
+                let best = scores.best(c, candidates.clone()).unwrap_or(last);
+                let mut ratio = 0.0_f64;
+                for r in 0..steps {
+                    let at = |i: usize| i * len + r * n + c;
+                    let mu = stack.combine(c, |i| self.all_mean[at(i)]);
+                    let var = self.all_variance[at(best)] + (mu - self.all_mean[at(best)]).powi(2);
+                    mean[r * n + c] = mu;
+                    variance[r * n + c] = var;
+                    ratio = ratio.max(var / bound);
+                }
+                if ratio.is_finite() {
+                    worst = worst.max(ratio);
+                    self.channel_source[c] = best;
+                    continue;
+                }
+            }
             if self.rule == Selection::InverseError {
                 scores.weights(c, candidates.clone(), &mut self.weights);
             } else {

@@ -91,6 +91,7 @@ mod onnx;
 mod predict;
 pub mod select;
 mod spec;
+pub mod stack;
 
 pub use bundle::{
     Architecture, BUNDLE_FORMAT_VERSION, Bundle, BundleMetadata, BundleNormalisation, Engine,
@@ -104,3 +105,4 @@ pub use onnx::{LSTM_REPLAY, OnnxPredictor};
 pub use predict::{OutputRejections, Predictor, check_prediction};
 pub use select::{Selection, WEIGHT_RATIO};
 pub use spec::{DEFAULT_HALF_LIFE, GpSpec, PredictorSpec, build};
+pub use stack::{STACK_HALF_LIFE, STACK_RIDGE, STACK_WARM_UP};

@@ -36,6 +36,9 @@
 //!   are left out rather than given a small weight. Until a candidate is
 //!   scored, the `lowest-error` rule applies.
 //!
+//! - `stacked`: publish an affine combination of the members fitted online
+//!   to the late truths, toward the `lowest-error` member ([`crate::stack`]).
+//!
 //! Greedy rules, not a bandit: every member is scored on every miss whether
 //! published or not (full information), so there is nothing to explore.
 //!
@@ -43,6 +46,8 @@
 //! reused), and a truth for a sample no member predicted scores nothing.
 
 use serde::{Deserialize, Serialize};
+
+use crate::stack::Stack;
 
 /// How a chain chooses among its members' predictions.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -58,6 +63,9 @@ pub enum Selection {
     /// Per channel, the inverse-error weighted mean of the members within
     /// [`WEIGHT_RATIO`] of the lowest recent error.
     InverseError,
+    /// Per channel, the members' affine combination fitted online to the
+    /// late truths, pulled toward the lowest recent error ([`crate::stack`]).
+    Stacked,
 }
 
 /// `inverse-error`: a member whose recent mean squared error exceeds this
@@ -83,6 +91,8 @@ pub(crate) struct OnlineScores {
     means: Vec<f64>,
     /// `[PENDING × members]`: whether that member predicted the slot's sample.
     valid: Vec<bool>,
+    /// `stacked`: the fitted combination.
+    stack: Option<Stack>,
 }
 
 impl OnlineScores {
@@ -97,7 +107,19 @@ impl OnlineScores {
             seqs: vec![u64::MAX; PENDING],
             means: vec![0.0; PENDING * members * channels],
             valid: vec![false; PENDING * members],
+            stack: None,
         }
+    }
+
+    /// With a [`Stack`] fitted from the scored substitutes (`members >= 2`).
+    pub(crate) fn stacked(mut self) -> OnlineScores {
+        self.stack = Some(Stack::new(self.members, self.channels));
+        self
+    }
+
+    /// `stacked`: the combination, once fitted.
+    pub(crate) fn stack(&self) -> Option<&Stack> {
+        self.stack.as_ref().filter(|s| s.ready())
     }
 
     fn slot(seq: u64) -> usize {
@@ -147,6 +169,18 @@ impl OnlineScores {
                 };
                 self.scored[i] += 1;
             }
+        }
+        // Taken out for the update, so that it can read the scores beside it.
+        let every = (0..self.members).all(|m| self.valid[s * self.members + m]);
+        if let Some(mut stack) = self.stack.take() {
+            if every {
+                let at = s * self.members * self.channels;
+                let means = &self.means[at..at + self.members * self.channels];
+                stack.update(means, truth, |c| {
+                    self.best(c, 0..self.members).unwrap_or(self.members - 1)
+                });
+            }
+            self.stack = Some(stack);
         }
     }
 

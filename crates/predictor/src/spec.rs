@@ -30,7 +30,7 @@ fn no_gate() -> VarianceBound {
 /// ```toml
 /// kind = "chain"
 /// variance-bound = 0.01            # or one per channel: [0.01, 0.01, ...]; omitted: no gate
-/// select = "first"                 # or per channel "lowest-error" / "inverse-error" (half-life = 200)
+/// select = "first"                 # or per channel "lowest-error" / "inverse-error" / "stacked" (half-life = 200)
 /// members = [
 ///   { kind = "onnx", bundle = "models/operator-resnet", optional = true },
 ///   { kind = "gp", window = 100, refit-every = 10 },
@@ -83,8 +83,8 @@ pub enum PredictorSpec {
         /// How the published prediction is chosen among the members.
         #[serde(default)]
         select: Selection,
-        /// `select = "lowest-error"` or `"inverse-error"`: the half-life of
-        /// a member's error score, in scored substitutes.
+        /// `select = "lowest-error"`, `"inverse-error"` or `"stacked"`: the
+        /// half-life of a member's error score, in scored substitutes.
         #[serde(default = "default_half_life")]
         half_life: f64,
     },

@@ -200,6 +200,12 @@ fn write_spec(out: &mut String, spec: &PredictorSpec, indent: &str) -> fmt::Resu
                     "chain, per channel the inverse-error weighted mean of the members \
                      near the lowest recent error (half-life {half_life} substitutes); {gate}"
                 )?,
+                Selection::Stacked => writeln!(
+                    out,
+                    "chain, per channel the members' combination about the last one fitted \
+                     to the late truths, toward the lowest recent error (half-life \
+                     {half_life} substitutes); {gate}"
+                )?,
                 _ => writeln!(out, "chain, first able member predicts; {gate}")?,
             }
             let absent = spec.absent_bundles();

@@ -598,6 +598,12 @@ fn a_chain_selecting_online_is_described_and_its_half_life_checked() {
         text.contains("inverse-error weighted mean") && text.contains("half-life 200"),
         "{text}"
     );
+    let stacked = parse(&adding("operator.predictor", "select = \"stacked\"")).expect("valid");
+    let text = stacked.summary();
+    assert!(
+        text.contains("combination about the last one fitted to the late truths"),
+        "{text}"
+    );
     let bad = adding(
         "operator.predictor",
         "select = \"lowest-error\"\nhalf-life = 0",

@@ -1,0 +1,112 @@
+//! `select = "stacked"`: the chain's fitted combination of its members.
+
+use tactile_predictor::{
+    BuildError, FallbackChain, LinearExtrapolation, Predictor, STACK_WARM_UP, Selection,
+    VarianceBound, ZeroOrderHold,
+};
+
+const HALF_LIFE: f64 = 200.0;
+
+fn members() -> Vec<Box<dyn Predictor>> {
+    vec![
+        Box::new(LinearExtrapolation::new(1, 8).unwrap()),
+        Box::new(ZeroOrderHold::new(1, 8).unwrap()),
+    ]
+}
+
+fn stacked() -> FallbackChain {
+    FallbackChain::new(members(), VarianceBound::Scalar(f64::MAX))
+        .and_then(|c| c.with_selection(Selection::Stacked, HALF_LIFE))
+        .unwrap()
+}
+
+/// A noisy sine sampled 40 times a period, every fifth and sixth sample lost and
+/// its truth arriving three samples late. Per predictor the squared errors
+/// of the substitutes after `skip` of them, and the chain's variances.
+fn replay(p: &mut dyn Predictor, skip: usize) -> (f64, Vec<f64>) {
+    let noise = |k: u64| ((k as f64 * 12.9898).sin() * 43758.5453).fract() - 0.5;
+    let x = |k: u64| (k as f64 * std::f64::consts::TAU / 40.0).sin() + 0.1 * noise(k);
+    let (mut m, mut v) = ([0.0], [0.0]);
+    let (mut late, mut sq, mut n, mut variances) = (Vec::new(), 0.0, 0, Vec::new());
+    for k in 0..4000_u64 {
+        late.retain(|&s: &u64| {
+            let due = s + 3 <= k;
+            if due {
+                p.correct(s, &[x(s)]).unwrap();
+            }
+            !due
+        });
+        if k % 6 >= 4 && k > 10 {
+            p.predict_next(k, &mut m, &mut v).unwrap();
+            assert!(m[0].is_finite() && v[0].is_finite() && v[0] >= 0.0);
+            n += 1;
+            if n > skip {
+                sq += (m[0] - x(k)).powi(2);
+                variances.push(v[0]);
+            }
+            late.push(k);
+        } else {
+            p.observe(k, &[x(k)]).unwrap();
+        }
+    }
+    (sq, variances)
+}
+
+/// On a sine, the line through the last samples overshoots at the peaks and
+/// the hold lags: neither is right, a fixed blend of the two is better than
+/// both, and the stack finds it from the late truths.
+#[test]
+fn the_stack_beats_each_of_its_members_where_a_blend_of_them_is_better() {
+    let skip = 200;
+    let (chain, variances) = replay(&mut stacked(), skip);
+    let mut alone = members();
+    let line = replay(alone[0].as_mut(), skip).0;
+    let hold = replay(alone[1].as_mut(), skip).0;
+    assert!(
+        chain < 0.9 * line.min(hold),
+        "stacked {chain:.4}, linear {line:.4}, hold {hold:.4}"
+    );
+    assert!(variances.iter().all(|v| v.is_finite()));
+}
+
+/// Before `STACK_WARM_UP` scored substitutes the chain publishes as
+/// `lowest-error` would; a chain of one member has nothing to combine.
+#[test]
+fn before_the_warm_up_the_stack_publishes_as_lowest_error_and_one_member_is_refused() {
+    let lowest = FallbackChain::new(members(), VarianceBound::Scalar(f64::MAX))
+        .and_then(|c| c.with_selection(Selection::LowestError, HALF_LIFE))
+        .unwrap();
+    let (mut a, mut b) = (stacked(), lowest);
+    let (mut ma, mut va, mut mb, mut vb) = ([0.0], [0.0], [0.0], [0.0]);
+    for k in 0..4 {
+        a.observe(k, &[k as f64 * 0.5]).unwrap();
+        b.observe(k, &[k as f64 * 0.5]).unwrap();
+    }
+    for k in 4..(4 + STACK_WARM_UP - 1) {
+        a.predict_next(k, &mut ma, &mut va).unwrap();
+        b.predict_next(k, &mut mb, &mut vb).unwrap();
+        assert_eq!((ma, va), (mb, vb), "sample {k}");
+        a.correct(k, &[1.0]).unwrap();
+        b.correct(k, &[1.0]).unwrap();
+    }
+    let one: Vec<Box<dyn Predictor>> = vec![Box::new(ZeroOrderHold::new(1, 8).unwrap())];
+    let err = FallbackChain::new(one, VarianceBound::Scalar(1.0))
+        .and_then(|c| c.with_selection(Selection::Stacked, HALF_LIFE))
+        .unwrap_err();
+    assert!(matches!(err, BuildError::Config { ref field, .. } if field == "select"));
+}
+
+/// Members whose outputs overflow the spreads never reach the gains: the
+/// chain keeps publishing finite values.
+#[test]
+fn a_member_far_off_scale_leaves_the_published_values_finite() {
+    let mut c = stacked();
+    let (mut m, mut v) = ([0.0], [0.0]);
+    c.observe(0, &[0.0]).unwrap();
+    c.observe(1, &[1e300]).unwrap();
+    for k in 2..100 {
+        c.predict_next(k, &mut m, &mut v).unwrap();
+        assert!(m[0].is_finite(), "sample {k}: {m:?}");
+        c.correct(k, &[f64::MAX]).unwrap();
+    }
+}
