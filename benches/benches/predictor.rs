@@ -132,11 +132,13 @@ fn predictors() -> Vec<(&'static str, Box<dyn Predictor>)> {
     }
     // The same members chained each way, so the difference is what the
     // online selection adds to a miss (every member predicts, its prediction
-    // is kept for scoring, then the per-channel choice or weighting).
+    // is kept for scoring, then the per-channel choice, weighting or
+    // combination; `stacked` also refits its gains at each late truth).
     for (name, select) in [
         ("chain-first", Selection::First),
         ("chain-lowest-error", Selection::LowestError),
         ("chain-inverse-error", Selection::InverseError),
+        ("chain-stacked", Selection::Stacked),
     ] {
         let mut members: Vec<Box<dyn Predictor>> = Vec::new();
         if let Ok(p) = OnnxPredictor::load(models_dir().join("operator-fc"), &schema) {

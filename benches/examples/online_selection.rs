@@ -11,14 +11,15 @@
 //! at the end; the history before each is the stream's warm-up): NRMSE per
 //! channel, the RMS error of the substitutes over the channel's
 //! training-split standard deviation. The rules' settings (half-life,
-//! `WEIGHT_RATIO`) are fixed in the predictor crate; which rule to use is a
+//! `WEIGHT_RATIO`, `STACK_HALF_LIFE`, `STACK_RIDGE`) are fixed in the
+//! predictor crate; which rule to use is a
 //! question for the validation table, the test table reports it.
 //!
 //! Predictors: each member alone (the committed operator FC, ResNet and
 //! LSTM bundles, trained on this trace's training split; the online GP with
 //! inline refits, so the run is deterministic; linear; hold) and the chain
-//! of all of them with `select = "lowest-error"` and with
-//! `select = "inverse-error"` (the default half-life).
+//! of all of them with `select = "lowest-error"`, `"inverse-error"` and
+//! `"stacked"` (the default half-life; the hold last, the stack's anchor).
 //! Loss seeds vary the losses; the table gives mean ± std over them.
 //!
 //! `cargo run --release -p tactile-benches --example online_selection [-- sDB.txt]`;
@@ -137,6 +138,7 @@ fn main() {
     let rules = [
         ("lowest-error", Selection::LowestError),
         ("inverse-error", Selection::InverseError),
+        ("stacked", Selection::Stacked),
     ];
     let mut subjects: Vec<String> = names.clone();
     subjects.extend(rules.iter().map(|(name, _)| name.to_string()));
