@@ -15,6 +15,7 @@ help:
 	@echo "make test        everything CI checks: fmt, clippy, docs, cargo tests, the Python wheel and pytest"
 	@echo "make lint        cargo fmt --check, clippy with -D warnings, ruff and mypy over py/python"
 	@echo "make bench       criterion latency benches (cargo bench)"
+	@echo "make table3      Table 3: a bundle per method and architecture, timed by the Rust predictor bench"
 	@echo "make soak        gatewayd for DURATION s (default 3600) under loss, kills and reloads, then its checks"
 	@echo "make venv        the project virtualenv with the Python dependencies"
 	@echo "make wheel       build the tactile wheel into the virtualenv (maturin develop --release)"
@@ -73,6 +74,27 @@ test: venv lint doc cargo-test pytest
 .PHONY: bench
 bench:
 	cargo bench --workspace
+
+.PHONY: table3
+# Table 3's inference times for every method and architecture: a bundle per
+# method (the paper's GP-NN, GP+SFV, LeFo, LeFo+SFV) and architecture, trained
+# briefly on the real trace (inference time depends on the network's shape, its
+# inputs and layers, not on its weights; these bundles are for timing only; the
+# SFV selection is the paper's value function's, `tactile sfv`'s default), then the Rust predictor bench
+# times them beside the committed bundles; `tactile report` renders the record.
+TABLE3 := target/tactile-table3
+REAL_TRACE ?= ../shared/data/iotactilesim/sDB.txt
+TABLE3_METHODS := gp-nn gp-sfv lefo lefo-sfv
+table3: wheel
+	test -f $(REAL_TRACE) || { echo "table3 needs the real trace at $(REAL_TRACE)" >&2; exit 1; }
+	$(VENV)/bin/tactile sfv --trace $(REAL_TRACE) --side operator --out $(TABLE3)/sfv
+	for m in $(TABLE3_METHODS); do for a in fc resnet lstm; do \
+	  case $$m in *sfv) sel="--sfv $(TABLE3)/sfv/sfv-operator.json";; *) sel="";; esac; \
+	  OMP_NUM_THREADS=1 $(VENV)/bin/tactile train --trace $(REAL_TRACE) --side operator --method $$m \
+	    --arch $$a --epochs 1 --max-windows 512 --seed 0 $$sel \
+	    --out $(TABLE3)/run/$$m-$$a --export $(TABLE3)/bundles/$$m-$$a || exit 1; \
+	done; done
+	TACTILE_BENCH_BUNDLES=$(abspath $(TABLE3))/bundles cargo bench --locked --workspace --bench predictor
 
 .PHONY: soak
 # The long-run check of gatewayd under faults (crates/soak;

@@ -20,7 +20,11 @@
 //! * `correct`: the late true sample replacing the prediction.
 //!
 //! Bundles are read from `models/<side>-<arch>/` (or `TACTILE_MODELS_DIR`);
-//! a missing bundle is skipped with a message. The percentiles are also
+//! a missing bundle is skipped with a message. `TACTILE_BENCH_BUNDLES=DIR`
+//! adds every bundle in a subdirectory of `DIR`, named by it, on its
+//! default engine: `make table3` trains one per method and architecture
+//! there, so the table has each method's network shape (GP+SFV's fewer
+//! inputs, LeFo's both sides). The percentiles are also
 //! written to `target/tactile-latency/predictor.json` (see
 //! `tactile_benches::latency_dir`), which `tactile report` reads for its
 //! inference-time table.
@@ -63,9 +67,9 @@ fn models_dir() -> PathBuf {
     }
 }
 
-fn predictors() -> Vec<(&'static str, Box<dyn Predictor>)> {
+fn predictors() -> Vec<(String, Box<dyn Predictor>)> {
     let schema = Schema::paper_default(Side::Operator);
-    let mut out: Vec<(&'static str, Box<dyn Predictor>)> = vec![
+    let mut out: Vec<(&str, Box<dyn Predictor>)> = vec![
         (
             "zoh",
             Box::new(ZeroOrderHold::new(CHANNELS, 32).expect("valid hold")),
@@ -154,6 +158,37 @@ fn predictors() -> Vec<(&'static str, Box<dyn Predictor>)> {
             .and_then(|c| c.with_selection(select, DEFAULT_HALF_LIFE))
             .expect("chain");
         out.push((name, Box::new(chain)));
+    }
+    let mut out: Vec<_> = out.into_iter().map(|(n, p)| (n.to_owned(), p)).collect();
+    if let Some(dir) = std::env::var_os("TACTILE_BENCH_BUNDLES") {
+        out.extend(extra_bundles(Path::new(&dir), &schema));
+    }
+    out
+}
+
+/// Every bundle in a subdirectory of `dir`, in name order, on its default
+/// engine; one that does not load is skipped with a message.
+fn extra_bundles(dir: &Path, schema: &Schema) -> Vec<(String, Box<dyn Predictor>)> {
+    let mut dirs: Vec<PathBuf> = match std::fs::read_dir(dir) {
+        Ok(entries) => entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join("bundle.json").is_file())
+            .collect(),
+        Err(e) => {
+            eprintln!("TACTILE_BENCH_BUNDLES: {}: {e}", dir.display());
+            return Vec::new();
+        }
+    };
+    dirs.sort();
+    let mut out: Vec<(String, Box<dyn Predictor>)> = Vec::new();
+    for path in dirs {
+        let name = path
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        match OnnxPredictor::load(&path, schema) {
+            Ok(p) => out.push((name, Box::new(p))),
+            Err(e) => eprintln!("skipping {}: {e}", path.display()),
+        }
     }
     out
 }
@@ -248,7 +283,7 @@ fn percentiles() {
                     figures.p999,
                     figures.max
                 );
-                record.add(name, what, clock.name(), figures);
+                record.add(&name, what, clock.name(), figures);
             }
         }
     }

@@ -57,13 +57,19 @@ def test_inference_time_table_comes_from_the_rust_bench_record(tmp_path):
                              _row("fc", "predict", 500, 1_000), _row("gp-n100", "predict", 17_000, 27_000),
                              _row("gp-n100", "observe", 11_000, 18_000),
                              _row("fc", "prepare", 29_000, 40_000, "thread_cpu"),
-                             _row("fc", "predict", 400, 600, "thread_cpu")])
+                             _row("fc", "predict", 400, 600, "thread_cpu"),
+                             _row("gp-sfv-resnet", "prepare", 20_000, 30_000),
+                             _row("gp-sfv-resnet", "predict", 1_000, 2_000),
+                             _row("lefo-sfv-lstm", "predict", 3_000, 4_000)])
     _latency_table(tmp_path, record)
     lines = (tmp_path / "table3.csv").read_text().splitlines()
     assert lines[0].startswith("Predictor,per sample,p50 µs,p99 µs")
     # FC: the network run ahead of the deadline plus the row copy at it.
     assert "FC,prepare + predict,30.50,91.00,29.40 / 40.60,0.10 / 0.20,100" in lines
     assert '"GP (online, n = 100)",predict,17.00,27.00,-,11.00 / 18.00,100' in lines
+    # `make table3`'s bundles, one per method and architecture, by the method's name.
+    assert "GP+SFV (paper) ResNet,prepare + predict,21.00,32.00,-,-,100" in lines
+    assert "LeFo+SFV LSTM (streaming),predict,3.00,4.00,-,-,100" in lines
     assert "test CPU, 2 cores" in (tmp_path / "table3.md").read_text()
 
 

@@ -117,6 +117,22 @@ _PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp-n100": "GP (online, n 
                     "lstm-tract": "LSTM (streaming) on tract's plan"}
 
 
+_ARCH_NAMES = {"fc": "FC", "resnet": "ResNet", "lstm": "LSTM (streaming)"}
+
+
+def _subject_name(subject: str) -> str:
+    """A bench subject's row label: a predictor above, or ``<method>-<arch>``, one of the
+    bundles ``make table3`` trains per method and architecture (``TACTILE_BENCH_BUNDLES``)."""
+    from tactile.results import NAMES
+
+    if subject in _PREDICTOR_NAMES:
+        return _PREDICTOR_NAMES[subject]
+    method, _, arch = subject.rpartition("-")
+    if method in NAMES and arch in _ARCH_NAMES:
+        return f"{NAMES[method]} {_ARCH_NAMES[arch]}"
+    return subject
+
+
 def read_latency(path: Path) -> dict:
     """The Rust predictor bench's record: ``predictors[subject][clock][operation]`` =
     ``{calls, p50_ns, p99_ns, p999_ns, max_ns}`` (clock ``wall`` or ``thread_cpu``), plus
@@ -139,7 +155,8 @@ def _latency_table(out: Path, latency: Path | None) -> None:
             "# Inference time per predicted sample\n\n"
             f"No record of the Rust predictor bench at `{path}`: run\n"
             "`cargo bench -p tactile-benches --bench predictor` (from the repo root; it writes\n"
-            "that file), or pass `--latency FILE`. Per-sample latency at batch 1 is measured in\n"
+            "that file; `make table3` adds a bundle per method and architecture), or pass\n"
+            "`--latency FILE`. Per-sample latency at batch 1 is measured in\n"
             "the Rust predictor that the gateway runs (the bundles in `models/` on its engines);\n"
             "Python or onnxruntime timings would not describe the gateway.\n")
         return
@@ -164,7 +181,7 @@ def _latency_table(out: Path, latency: Path | None) -> None:
         cpu_cell = (f"{summed(cpu, per, 'p50_ns'):.2f} / {summed(cpu, per, 'p99_ns'):.2f}"
                     if all(o in cpu for o in per) else "-")
         obs = ops.get("observe")
-        body.append([_PREDICTOR_NAMES.get(subject, subject), " + ".join(per),
+        body.append([_subject_name(subject), " + ".join(per),
                      f"{summed(ops, per, 'p50_ns'):.2f}", f"{summed(ops, per, 'p99_ns'):.2f}", cpu_cell,
                      "-" if obs is None else f"{obs['p50_ns'] / 1e3:.2f} / {obs['p99_ns'] / 1e3:.2f}",
                      min(ops[o]["calls"] for o in per)])
