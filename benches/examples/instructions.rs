@@ -13,7 +13,9 @@
 //! callgrind_annotate --inclusive=yes callgrind.out.<pid> | grep op_
 //! ```
 //!
-//! gives each operation's instructions (divide by `N`). Comparing two
+//! gives each operation's instructions (divide by `N`). The first argument
+//! is an architecture (a committed operator bundle), `zoh`, `gp-n100`, or
+//! a bundle's directory (`target/tactile-table3/bundles/gp-sfv-fc`). Comparing two
 //! commits means building this file at each; its API surface (`Bundle`,
 //! `OnnxPredictor`, `Predictor`) is the predictor crate's public one.
 
@@ -56,7 +58,12 @@ fn predictor(name: &str) -> Box<dyn Predictor> {
         }
         _ => {}
     }
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../models/operator-{arch}"));
+    // A directory holding a bundle (`make table3`'s) or a committed one by architecture.
+    let dir = if Path::new(arch).join("bundle.json").is_file() {
+        Path::new(arch).to_path_buf()
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../models/operator-{arch}"))
+    };
     let bundle = Bundle::load(&dir, &Schema::paper_default(Side::Operator))
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
     let engine = if tract {
