@@ -1,5 +1,6 @@
 //! `select = "stacked"`: the chain's fitted combination of its members.
 
+use proptest::prelude::*;
 use tactile_predictor::{
     BuildError, FallbackChain, LinearExtrapolation, Predictor, STACK_WARM_UP, Selection,
     VarianceBound, ZeroOrderHold,
@@ -108,5 +109,67 @@ fn a_member_far_off_scale_leaves_the_published_values_finite() {
         c.predict_next(k, &mut m, &mut v).unwrap();
         assert!(m[0].is_finite(), "sample {k}: {m:?}");
         c.correct(k, &[f64::MAX]).unwrap();
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Call {
+    Observe(f64),
+    Predict,
+    Correct { back: usize, value: f64 },
+}
+
+/// Ordinary values and the worst finite ones a peer can send.
+fn value() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -10.0f64..10.0,
+        1 => prop_oneof![Just(f64::MAX), Just(-f64::MAX), Just(1e300), Just(-1e300), Just(0.0)],
+    ]
+}
+
+fn call() -> impl Strategy<Value = Call> {
+    prop_oneof![
+        2 => value().prop_map(Call::Observe),
+        3 => Just(Call::Predict),
+        3 => (0usize..6, value()).prop_map(|(back, value)| Call::Correct { back, value }),
+    ]
+}
+
+proptest! {
+    /// Whatever finite values arrive and in whatever order the truths come
+    /// back, once a sample has arrived every prediction is published, with
+    /// a finite mean and a non-negative variance.
+    #[test]
+    fn every_published_value_is_finite_whatever_the_stream(
+        first in value(), calls in proptest::collection::vec(call(), 1..300),
+    ) {
+        let mut c = stacked();
+        c.observe(0, &[first]).unwrap();
+        let (mut seq, mut pending) = (1_u64, Vec::new());
+        let (mut m, mut v) = ([0.0], [0.0]);
+        for call in calls {
+            match call {
+                Call::Observe(x) => {
+                    c.observe(seq, &[x]).unwrap();
+                    seq += 1;
+                }
+                Call::Predict => {
+                    c.predict_next(seq, &mut m, &mut v).unwrap();
+                    prop_assert!(m[0].is_finite(), "mean {m:?} at {seq}");
+                    // Infinite is how a member says "unknown" (the gateway publishes
+                    // its largest finite value); NaN or negative never.
+                    prop_assert!(v[0] >= 0.0, "variance {v:?} at {seq}");
+                    pending.push(seq);
+                    seq += 1;
+                }
+                Call::Correct { back, value } => {
+                    if pending.is_empty() {
+                        continue;
+                    }
+                    let late = pending.remove(pending.len() - 1 - back.min(pending.len() - 1));
+                    c.correct(late, &[value]).unwrap();
+                }
+            }
+        }
     }
 }
