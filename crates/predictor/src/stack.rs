@@ -23,8 +23,13 @@
 //! minimises the weighted squared error of the substitutes plus a ridge
 //! pulling toward the best member alone; the ridge is relative to
 //! `tr(A) / k`, the members' mean squared spread about the anchor, so it
-//! does not depend on the channel's units. Until [`STACK_WARM_UP`]
-//! substitutes are scored the chain publishes by the `lowest-error` rule.
+//! does not depend on the channel's units. The chain publishes by the
+//! `lowest-error` rule instead until [`STACK_WARM_UP`] substitutes are
+//! scored, and for a channel where a member did not predict or fails the
+//! variance gate (the gains were fitted with every member) or where the
+//! combination's variance would not be finite. The published variance is
+//! the best member's plus the squared distance from its mean,
+//! `var_best + (y - p_best)^2`.
 //!
 //! Why a regression rather than a choice or a convex mean: on the real
 //! operator trace the members' errors are strongly correlated (ResNet
