@@ -173,3 +173,113 @@ proptest! {
         }
     }
 }
+
+/// The rule as `stack`'s docs state it, recomputed beside the chain from
+/// its members standing alone: scores (first error sets, then the EWMA),
+/// the weighted normal equations about the last member, the ridge toward
+/// the lowest-error member, the 2 × 2 solve by Cramer's rule.
+#[test]
+fn the_published_mean_and_variance_are_the_documented_fit_of_the_members_alone() {
+    use tactile_predictor::{STACK_HALF_LIFE, STACK_RIDGE};
+    let parts = || -> Vec<Box<dyn Predictor>> {
+        vec![
+            Box::new(LinearExtrapolation::new(1, 8).unwrap()),
+            Box::new(LinearExtrapolation::new(1, 3).unwrap()),
+            Box::new(ZeroOrderHold::new(1, 8).unwrap()),
+        ]
+    };
+    let mut c = FallbackChain::new(parts(), VarianceBound::Scalar(f64::MAX))
+        .and_then(|c| c.with_selection(Selection::Stacked, HALF_LIFE))
+        .unwrap();
+    let mut alone = parts();
+    let alpha = 1.0 - 0.5_f64.powf(1.0 / HALF_LIFE);
+    let beta = 1.0 - 0.5_f64.powf(1.0 / STACK_HALF_LIFE);
+    let (mut error, mut a, mut b) = ([f64::NAN; 3], [[0.0; 2]; 2], [0.0; 2]);
+    let (mut gain, mut updates) = (None::<[f64; 2]>, 0_u64);
+    let best = |error: &[f64; 3]| {
+        let rank = |i: usize| {
+            if error[i].is_nan() {
+                f64::INFINITY
+            } else {
+                error[i]
+            }
+        };
+        (0..3).fold(0, |b, i| if rank(i) < rank(b) { i } else { b })
+    };
+    let noise = |k: u64| ((k as f64 * 12.9898).sin() * 43758.5453).fract() - 0.5;
+    let x = |k: u64| (k as f64 * std::f64::consts::TAU / 40.0).sin() + 0.1 * noise(k);
+    let mut pending: std::collections::VecDeque<(u64, [f64; 3])> = Default::default();
+    let (mut m, mut v) = ([0.0], [0.0]);
+    let mut checked = 0;
+    for k in 0..3000_u64 {
+        while pending.front().is_some_and(|&(s, _)| s + 3 <= k) {
+            let (s, means) = pending.pop_front().unwrap();
+            let truth = x(s);
+            c.correct(s, &[truth]).unwrap();
+            alone
+                .iter_mut()
+                .for_each(|p| p.correct(s, &[truth]).unwrap());
+            for i in 0..3 {
+                let e = (means[i] - truth).powi(2);
+                error[i] = if error[i].is_nan() {
+                    e
+                } else {
+                    error[i] + alpha * (e - error[i])
+                };
+            }
+            let h = means[2];
+            let (xs, t) = ([means[0] - h, means[1] - h], truth - h);
+            for i in 0..2 {
+                for j in 0..2 {
+                    a[i][j] += beta * (xs[i] * xs[j] - a[i][j]);
+                }
+                b[i] += beta * (xs[i] * t - b[i]);
+            }
+            updates += 1;
+            if updates >= STACK_WARM_UP {
+                let r = STACK_RIDGE * (a[0][0] + a[1][1]) / 2.0;
+                let prior = |i: usize| f64::from(best(&error) == i);
+                let (m00, m01, m10, m11) = (a[0][0] + r, a[0][1], a[1][0], a[1][1] + r);
+                let (r0, r1) = (b[0] + r * prior(0), b[1] + r * prior(1));
+                let det = m00 * m11 - m01 * m10;
+                gain = Some([(r0 * m11 - m01 * r1) / det, (m00 * r1 - r0 * m10) / det]);
+            }
+        }
+        if k % 6 >= 4 && k > 10 {
+            c.predict_next(k, &mut m, &mut v).unwrap();
+            let mut means = [0.0; 3];
+            let mut vars = [0.0; 3];
+            for (i, p) in alone.iter_mut().enumerate() {
+                let (mut pm, mut pv) = ([0.0], [0.0]);
+                p.predict_next(k, &mut pm, &mut pv).unwrap();
+                (means[i], vars[i]) = (pm[0], pv[0]);
+            }
+            if let Some(g) = gain {
+                let h = means[2];
+                let mu = h + g[0] * (means[0] - h) + g[1] * (means[1] - h);
+                let var = vars[best(&error)] + (mu - means[best(&error)]).powi(2);
+                assert!(
+                    (m[0] - mu).abs() <= 1e-9 * (1.0 + mu.abs()),
+                    "{k}: {} vs {mu}",
+                    m[0]
+                );
+                assert!(
+                    (v[0] - var).abs() <= 1e-9 * (1.0 + var.abs()),
+                    "{k}: {} vs {var}",
+                    v[0]
+                );
+                checked += 1;
+            }
+            pending.push_back((k, means));
+        } else {
+            c.observe(k, &[x(k)]).unwrap();
+            alone
+                .iter_mut()
+                .for_each(|p| p.observe(k, &[x(k)]).unwrap());
+        }
+    }
+    assert!(
+        checked > 900,
+        "{checked} predictions checked against the reference"
+    );
+}
