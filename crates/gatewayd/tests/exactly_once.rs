@@ -1,5 +1,6 @@
 //! Under 30 % Bernoulli loss plus bursts, every sequence number reaches the
-//! receiving peer exactly once, in order, real or flagged PREDICTED.
+//! receiving peer exactly once, in order, real or flagged PREDICTED, and
+//! every force inside the envelope.
 
 mod harness;
 
@@ -74,9 +75,9 @@ fn check_stream(rx: &std::path::Path, sent: &std::path::Path) {
     );
 }
 
-fn exactly_once(wait: &str) {
-    let scene = Scene::new(&format!("exactly-once-{wait}"));
-    let config = scene.config(wait, &[]);
+fn exactly_once(name: &str, wait: &str, overrides: &[(&str, &str)]) {
+    let scene = Scene::new(&format!("exactly-once-{name}"));
+    let config = scene.config(wait, overrides);
     let mut gw = scene.gateway(&config);
     let d = scene.dir.display().to_string();
     let common = |seed: &str| {
@@ -131,10 +132,20 @@ fn exactly_once(wait: &str) {
 
 #[test]
 fn every_sequence_arrives_exactly_once_event_driven() {
-    exactly_once("event");
+    exactly_once("event", "event", &[]);
 }
 
 #[test]
 fn every_sequence_arrives_exactly_once_spinning() {
-    exactly_once("spin");
+    exactly_once("spin", "spin", &[]);
+}
+
+/// The same with both chains under `select = "stacked"`: every member
+/// predicts every miss and the late truths refit the combination while the
+/// stream runs.
+#[test]
+fn every_sequence_arrives_exactly_once_with_the_stacked_selection() {
+    let members = r#"[{ kind = "linear" }, { kind = "zoh" }]
+select = "stacked""#;
+    exactly_once("stacked", "event", &[("members", members)]);
 }
