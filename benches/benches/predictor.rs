@@ -24,7 +24,7 @@
 //! adds every bundle in a subdirectory of `DIR`, named by it, on its
 //! default engine: `make table3` trains one per method and architecture
 //! there, so the table has each method's network shape (GP+SFV's fewer
-//! inputs, LeFo's both sides). The percentiles are also
+//! inputs). The percentiles are also
 //! written to `target/tactile-latency/predictor.json` (see
 //! `tactile_benches::latency_dir`), which `tactile report` reads for its
 //! inference-time table.

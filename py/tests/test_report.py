@@ -68,8 +68,8 @@ def test_inference_time_table_comes_from_the_rust_bench_record(tmp_path):
     assert "FC,prepare + predict,30.50,91.00,29.40 / 40.60,0.10 / 0.20,100" in lines
     assert '"GP (online, n = 100)",predict,17.00,27.00,-,11.00 / 18.00,100' in lines
     # `make table3`'s bundles, one per method and architecture, by the method's name.
-    assert "GP+SFV (paper) ResNet,prepare + predict,21.00,32.00,-,-,100" in lines
-    assert "LeFo+SFV LSTM (streaming),predict,3.00,4.00,-,-,100" in lines
+    assert "GP+SFV ResNet,prepare + predict,21.00,32.00,-,-,100" in lines
+    assert "LeFo+SFV LSTM,predict,3.00,4.00,-,-,100" in lines
     assert "test CPU, 2 cores" in (tmp_path / "table3.md").read_text()
 
 

@@ -117,19 +117,14 @@ _PREDICTOR_NAMES = {"zoh": "ZOH", "linear": "Linear", "gp-n100": "GP (online, n 
                     "lstm-tract": "LSTM (streaming) on tract's plan"}
 
 
-_ARCH_NAMES = {"fc": "FC", "resnet": "ResNet", "lstm": "LSTM (streaming)"}
-
-
 def _subject_name(subject: str) -> str:
     """A bench subject's row label: a predictor above, or ``<method>-<arch>``, one of the
     bundles ``make table3`` trains per method and architecture (``TACTILE_BENCH_BUNDLES``)."""
-    from tactile.results import NAMES
-
     if subject in _PREDICTOR_NAMES:
         return _PREDICTOR_NAMES[subject]
     method, _, arch = subject.rpartition("-")
-    if method in NAMES and arch in _ARCH_NAMES:
-        return f"{NAMES[method]} {_ARCH_NAMES[arch]}"
+    if method in PAPER_NAMES and arch in ARCH_NAMES:
+        return f"{PAPER_NAMES[method]} {ARCH_NAMES[arch]}"
     return subject
 
 
