@@ -28,8 +28,22 @@ fn config_with(
     predictor: impl Fn(&str) -> String,
     extra: &str,
 ) -> Config {
+    parse(&config_text(prefix, wait, predictor, extra))
+}
+
+fn parse(text: &str) -> Config {
+    Config::parse(text, std::path::Path::new("bench.toml")).expect("bench config")
+}
+
+/// The text behind [`config_with`].
+fn config_text(
+    prefix: &str,
+    wait: &str,
+    predictor: impl Fn(&str) -> String,
+    extra: &str,
+) -> String {
     let (operator_predictor, robot_predictor) = (predictor("operator"), predictor("robot"));
-    let text = format!(
+    format!(
         r#"
 [gateway]
 node-name = "{prefix}-gw"
@@ -76,8 +90,7 @@ force-step = 40.0
 stats-interval-ms = 1000
 log-interval-s = 3600
 "#
-    );
-    Config::parse(&text, std::path::Path::new("bench.toml")).expect("bench config")
+    )
 }
 
 fn config(prefix: &str, wait: &str) -> Config {
@@ -355,6 +368,71 @@ fn pass_through(c: &mut Criterion) {
     }
 }
 
+/// Operator -> robot across two sites: into the operator site's gateway
+/// (iceoryx2), its relay onto Zenoh over TCP on loopback, the robot site's
+/// gateway, out to the robot (iceoryx2); against one gateway on one host,
+/// single samples interleaved in the same run (event mode: two spinning
+/// gateways and a spinning client would be three busy threads on 2 cores).
+fn over_link(_c: &mut Criterion) {
+    let prefix = format!("bench{}-link", std::process::id());
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("port")
+        .port();
+    let site = |name: &str, remote: &str, listen: &str, connect: &str| {
+        let mut text = config_text(
+            &format!("{prefix}-{name}"),
+            "event",
+            |_| LINEAR.to_owned(),
+            "",
+        );
+        text.push_str(&format!(
+            "[link]\nremote = \"{remote}\"\nlisten = [{listen}]\nconnect = [{connect}]\n\
+             operator-key = \"{prefix}/operator\"\nrobot-key = \"{prefix}/robot\"\n"
+        ));
+        parse(&text)
+    };
+    let endpoint = format!("\"tcp/127.0.0.1:{port}\"");
+    let robot_site = Forwarder::gateway(site("rb", "operator", &endpoint, ""));
+    let operator_site = Forwarder::gateway(site("op", "robot", "", &endpoint));
+    let local = Forwarder::gateway(config(&format!("{prefix}-local"), "event"));
+    let (node, _, _) = tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
+    let via_link = Client::new(
+        &node,
+        &format!("{prefix}-op/operator/in"),
+        &format!("{prefix}-rb/operator/out"),
+    );
+    let via_local = Client::new(
+        &node,
+        &format!("{prefix}-local/operator/in"),
+        &format!("{prefix}-local/operator/out"),
+    );
+    via_link.warm();
+    via_local.warm();
+    let mut hl = Histogram::<u64>::new(3).expect("hist");
+    let mut hg = Histogram::<u64>::new(3).expect("hist");
+    for _ in 0..ROUND_TRIPS / 2 {
+        record_round_trips(&via_link, &mut hl, 1);
+        record_round_trips(&via_local, &mut hg, 1);
+    }
+    let (l50, l99) = percentiles(
+        "[event] operator -> robot over the link (two gateways, Zenoh/TCP)",
+        &hl,
+    );
+    let (g50, g99) = percentiles(
+        "[event] operator -> robot on one host (one gateway)          ",
+        &hg,
+    );
+    println!(
+        "[event] the link adds: p50 {:.2} us  p99 {:.2} us",
+        l50 - g50,
+        l99 - g99
+    );
+    for f in [local, operator_site, robot_site] {
+        f.finish();
+    }
+}
+
 /// Sends at the real 1 kHz rate, leaving out every fifth sample, and reads
 /// the gateway's own deadline-to-publication histogram.
 fn missed_deadline(_c: &mut Criterion) {
@@ -506,7 +584,7 @@ fn resident_memory(_c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
-    targets = pass_through, missed_deadline, resident_memory
+    targets = pass_through, over_link, missed_deadline, resident_memory
 }
 
 fn main() {

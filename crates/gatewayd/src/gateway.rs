@@ -1,7 +1,6 @@
 use std::cell::Cell;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use iceoryx2::identifiers::UniquePublisherId;
@@ -11,6 +10,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
+use crate::control::{Control, ExitReason};
 use crate::direction::Direction;
 use crate::realtime;
 use crate::reload::{Reload, build_pair, drop_off_thread, poll_reload, spawn_reload};
@@ -18,12 +18,12 @@ use crate::service::ServiceManager;
 use crate::sink::Sink;
 use tactile_signal::Side;
 
-use crate::ipc::{
-    IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
-};
+use crate::ipc::{IpcError, create_node, stats_service};
+use crate::link::LinkError;
 use crate::metrics::{GatewayCounters, PrometheusEndpoint, StatsMessage, StatsSnapshot};
+use crate::ports::Ports;
 use crate::predictors::ChainError;
-use crate::record::{RecordError, SessionRecorder};
+use crate::record::{RecordError, SampleTopic, SessionRecorder};
 
 /// Failures of the gateway, each naming the resource involved.
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +32,9 @@ pub enum GatewayError {
     /// iceoryx2 failed.
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// The link to the other site could not be opened.
+    #[error(transparent)]
+    Link(#[from] LinkError),
     /// The recording failed.
     #[error(transparent)]
     Record(#[from] RecordError),
@@ -62,59 +65,6 @@ pub enum GatewayError {
     },
 }
 
-/// Requests from outside the loop: stop, and reload the predictors.
-///
-/// SIGINT and SIGTERM are caught by iceoryx2 itself (its handler is installed
-/// lazily by the library and would replace any other), and the loop polls
-/// them through `Node::wait`; SIGHUP, which iceoryx2 leaves alone, sets the
-/// reload flag through signal-hook.
-#[derive(Debug, Clone, Default)]
-pub struct Control {
-    stop: Arc<AtomicBool>,
-    reload: Arc<AtomicBool>,
-}
-
-impl Control {
-    /// Fresh flags.
-    pub fn new() -> Control {
-        Control::default()
-    }
-
-    /// Routes SIGHUP to [`Control::request_reload`].
-    pub fn install_sighup(&self) -> Result<(), GatewayError> {
-        signal_hook::flag::register(signal_hook::consts::SIGHUP, self.reload.clone())
-            .map(|_| ())
-            .map_err(|source| GatewayError::Signal {
-                signal: "SIGHUP",
-                source,
-            })
-    }
-
-    /// Asks the loop to finish.
-    pub fn request_stop(&self) {
-        self.stop.store(true, Ordering::Relaxed);
-    }
-
-    /// Asks the loop to rebuild its predictors (bundles re-read from disk).
-    pub fn request_reload(&self) {
-        self.reload.store(true, Ordering::Relaxed);
-    }
-
-    /// A handle that can stop the loop from another thread.
-    pub fn stop_flag(&self) -> Arc<AtomicBool> {
-        self.stop.clone()
-    }
-}
-
-/// Why the loop ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ExitReason {
-    /// SIGTERM or SIGINT.
-    Signal,
-    /// [`Control::request_stop`].
-    Requested,
-}
-
 /// What a finished gateway reports.
 #[derive(Debug, Clone)]
 pub struct Summary {
@@ -128,14 +78,10 @@ pub struct Summary {
     pub records_dropped: u64,
 }
 
-struct Port {
-    rx: SampleReceiver,
-    tx: SampleSender,
-}
-
-/// The running gateway: iceoryx2 ports, both directions, recording, metrics.
+/// The running gateway: iceoryx2 ports and the link, both directions,
+/// recording, metrics.
 pub struct Gateway {
-    ports: [Port; 2],
+    ports: Ports,
     state: State,
 }
 
@@ -185,24 +131,7 @@ impl Gateway {
         } else {
             tracing::info!("no stale iceoryx2 resources of 0 dead nodes to remove");
         }
-        let buffer = config.services.subscriber_buffer;
-        let port = |side: Side| -> Result<Port, IpcError> {
-            Ok(Port {
-                rx: SampleReceiver::open(
-                    &node,
-                    config.services.input(side),
-                    buffer,
-                    config.services.input_publishers,
-                )?,
-                tx: SampleSender::open(
-                    &node,
-                    config.services.output(side),
-                    buffer,
-                    OUTPUT_PUBLISHERS,
-                )?,
-            })
-        };
-        let ports = [port(Side::Operator)?, port(Side::Robot)?];
+        let ports = Ports::open(&node, config)?;
         let stats_publisher = stats_service(&node, &config.services.stats)?
             .publisher_builder()
             .create()
@@ -262,7 +191,7 @@ impl Gateway {
     pub fn snapshot(&self) -> StatsSnapshot {
         StatsSnapshot::of(
             monotonic_ns().saturating_sub(self.state.start_ns),
-            self.state.counters(),
+            self.state.counters(&self.ports),
             &self.state.directions,
         )
     }
@@ -296,7 +225,7 @@ impl Gateway {
     pub fn finish(self, reason: ExitReason) -> Result<Summary, GatewayError> {
         let Gateway { ports, mut state } = self;
         let now = monotonic_ns();
-        let stats = state.publish_stats(now)?;
+        let stats = state.publish_stats(&ports, now)?;
         drop(ports);
         let records_dropped = state.recording.as_ref().map_or(0, SessionRecorder::dropped);
         let keep_forwarding = state.config.recording.as_ref().map(|r| r.on_failure)
@@ -321,7 +250,7 @@ impl Gateway {
 }
 
 impl State {
-    fn counters(&self) -> GatewayCounters {
+    fn counters(&self, ports: &Ports) -> GatewayCounters {
         let recorder = self.recording.as_ref();
         GatewayCounters {
             publish_errors: self.publish_errors,
@@ -329,90 +258,116 @@ impl State {
             recorder_failed: u64::from(recorder.is_some_and(|r| r.failure().is_some())),
             reload_failures: self.reload_failures,
             publisher_changes: self.publisher_changes,
+            link: ports.link_counters(),
         }
     }
 
-    fn sink<'a>(&'a mut self, ports: &'a [Port; 2], index: usize) -> (&'a mut Direction, Sink<'a>) {
+    /// Direction `index` and its outlets; `None` for a direction relayed
+    /// onto the link (the other site predicts it).
+    fn sink<'a>(
+        &'a mut self,
+        ports: &'a Ports,
+        index: usize,
+    ) -> Option<(&'a mut Direction, Sink<'a>)> {
         let side = self.directions[index].side();
-        (
+        Some((
             &mut self.directions[index],
             Sink {
-                tx: &ports[index].tx,
+                tx: ports.output(index)?,
                 recording: self.recording.as_ref(),
                 side,
                 wall_offset_ns: self.wall_offset_ns,
                 publish_errors: &mut self.publish_errors[index],
             },
-        )
+        ))
     }
 
     /// Takes at most [`DRAIN_BUDGET`] samples from input `index`; returns
     /// whether the budget ran out (more may be queued).
-    fn drain(&mut self, ports: &[Port; 2], index: usize) -> Result<bool, GatewayError> {
+    fn drain(&mut self, ports: &Ports, index: usize) -> Result<bool, GatewayError> {
         for _ in 0..DRAIN_BUDGET {
-            let Some((sample, publisher)) = ports[index].rx.receive_from()? else {
+            let Some((sample, publisher)) = ports.receive(index)? else {
                 return Ok(false);
             };
             let now = monotonic_ns();
-            let known = &mut self.publishers[index];
-            if *known != Some(publisher) {
-                // The first publisher, then every change (a restarted peer, or
-                // a second publisher interleaving): counted each time, logged
-                // and recorded on /events at the first and at powers of two, so
-                // that two publishers alternating cannot flood the log.
-                let previous = known.replace(publisher);
-                let changes = &mut self.publisher_changes[index];
-                if previous.is_some() {
-                    *changes += 1;
-                }
-                if previous.is_none() || changes.is_power_of_two() {
-                    let side = [Side::Operator, Side::Robot][index].name();
-                    let id = publisher.value().to_string();
-                    if previous.is_some() {
-                        tracing::warn!(
-                            side,
-                            publisher = %id,
-                            changes = *changes,
-                            "input sample from a new publisher"
-                        );
-                    }
-                    if let Some(r) = &self.recording {
-                        let mut event = serde_json::json!({"event": "input-publisher", "side": side,
-                            "publisher": id, "changes": *changes, "t_ns": self.wall(now)});
-                        if let Some(p) = previous {
-                            event["previous"] = p.value().to_string().into();
-                        }
-                        r.event(self.wall(now), event);
-                    }
-                }
+            if let Some(publisher) = publisher {
+                self.note_publisher(index, publisher, now);
             }
-            let (dir, mut sink) = self.sink(ports, index);
-            let before = dir.metrics().counters.forwarded;
-            dir.on_sample(now, &sample, &mut sink);
-            if dir.metrics().counters.forwarded > before {
-                dir.record_forward_ns(monotonic_ns().saturating_sub(now));
+            let wall = self.wall(now);
+            match self.sink(ports, index) {
+                Some((dir, mut sink)) => {
+                    let before = dir.metrics().counters.forwarded;
+                    dir.on_sample(now, &sample, &mut sink);
+                    if dir.metrics().counters.forwarded > before {
+                        dir.record_forward_ns(monotonic_ns().saturating_sub(now));
+                    }
+                }
+                None => {
+                    if let Some(r) = &self.recording {
+                        r.sample(SampleTopic::new(SIDES[index], true), wall, &sample);
+                    }
+                    ports.relay(&sample);
+                }
             }
         }
         Ok(true)
     }
 
+    /// Tracks the iceoryx2 publisher of input `index`: the first, then
+    /// every change (a restarted peer, or a second publisher interleaving),
+    /// counted each time, logged and recorded on /events at the first and
+    /// at powers of two, so that two publishers alternating cannot flood
+    /// the log.
+    fn note_publisher(&mut self, index: usize, publisher: UniquePublisherId, now: u64) {
+        let known = &mut self.publishers[index];
+        if *known == Some(publisher) {
+            return;
+        }
+        let previous = known.replace(publisher);
+        let changes = &mut self.publisher_changes[index];
+        if previous.is_some() {
+            *changes += 1;
+        }
+        if previous.is_none() || changes.is_power_of_two() {
+            let side = SIDES[index].name();
+            let id = publisher.value().to_string();
+            if previous.is_some() {
+                tracing::warn!(
+                    side,
+                    publisher = %id,
+                    changes = *changes,
+                    "input sample from a new publisher"
+                );
+            }
+            if let Some(r) = &self.recording {
+                let mut event = serde_json::json!({"event": "input-publisher", "side": side,
+                    "publisher": id, "changes": *changes, "t_ns": self.wall(now)});
+                if let Some(p) = previous {
+                    event["previous"] = p.value().to_string().into();
+                }
+                r.event(self.wall(now), event);
+            }
+        }
+    }
+
     /// Both inputs, each within its budget; whether either has more queued.
-    fn drain_both(&mut self, ports: &[Port; 2]) -> Result<bool, GatewayError> {
+    fn drain_both(&mut self, ports: &Ports) -> Result<bool, GatewayError> {
         let operator = self.drain(ports, 0)?;
         let robot = self.drain(ports, 1)?;
         Ok(operator || robot)
     }
 
-    fn poll(&mut self, ports: &[Port; 2], now: u64) {
+    fn poll(&mut self, ports: &Ports, now: u64) {
         for i in 0..2 {
-            let (dir, mut sink) = self.sink(ports, i);
-            dir.poll(now, &mut sink);
+            if let Some((dir, mut sink)) = self.sink(ports, i) {
+                dir.poll(now, &mut sink);
+            }
         }
     }
 
     fn run_spin(
         &mut self,
-        ports: &[Port; 2],
+        ports: &Ports,
         control: &Control,
         house: &mut Housekeeping,
         on_stats: &mut dyn FnMut(&StatsSnapshot),
@@ -449,7 +404,7 @@ impl State {
     /// (docs/performance.md); spinning the last `lead` µs instead makes a
     /// miss cost what it costs in spin mode, for at most `lead` of CPU per
     /// deadline that comes that close.
-    fn spin_to_deadline(&mut self, ports: &[Port; 2], lead: u64) -> Result<(), GatewayError> {
+    fn spin_to_deadline(&mut self, ports: &Ports, lead: u64) -> Result<(), GatewayError> {
         if lead == 0 {
             return Ok(());
         }
@@ -466,7 +421,7 @@ impl State {
 
     fn run_event(
         &mut self,
-        ports: &[Port; 2],
+        ports: &Ports,
         control: &Control,
         house: &mut Housekeeping,
         on_stats: &mut dyn FnMut(&StatsSnapshot),
@@ -477,12 +432,23 @@ impl State {
         let waitset = WaitSetBuilder::new()
             .create::<ipc::Service>()
             .map_err(|e| loop_error("WaitSet", &e))?;
-        let g0 = waitset
-            .attach_notification(ports[0].rx.listener())
-            .map_err(|e| loop_error("attach", &e))?;
-        let g1 = waitset
-            .attach_notification(ports[1].rx.listener())
-            .map_err(|e| loop_error("attach", &e))?;
+        // Held for their attachment; a wake-up from any of them means
+        // "look at the queues", which every iteration does.
+        let mut inputs = Vec::with_capacity(3);
+        for listener in ports.listeners() {
+            inputs.push(
+                waitset
+                    .attach_notification(listener)
+                    .map_err(|e| loop_error("attach", &e))?,
+            );
+        }
+        if let Some(wakeup) = ports.link_wakeup() {
+            inputs.push(
+                waitset
+                    .attach_notification(wakeup)
+                    .map_err(|e| loop_error("attach", &e))?,
+            );
+        }
         let gt = waitset
             .attach_notification(&timer)
             .map_err(|e| loop_error("attach", &e))?;
@@ -505,7 +471,6 @@ impl State {
                         if id.has_event_from(&gt) {
                             fired.set(true);
                         }
-                        let _ = (id.has_event_from(&g0), id.has_event_from(&g1));
                         CallbackProgression::Continue
                     },
                     Duration::from_millis(100),
@@ -524,8 +489,7 @@ impl State {
             if fired.get() {
                 timer.acknowledge();
             }
-            ports[0].rx.drain_events();
-            ports[1].rx.drain_events();
+            ports.drain_events();
             backlog = self.drain_both(ports)?;
             self.spin_to_deadline(ports, lead)?;
             let now = monotonic_ns();
@@ -541,7 +505,7 @@ impl State {
 
     fn housekeeping(
         &mut self,
-        ports: &[Port; 2],
+        ports: &Ports,
         now: u64,
         control: &Control,
         house: &mut Housekeeping,
@@ -577,8 +541,12 @@ impl State {
             Some(Ok(([op, rb], replays))) => {
                 let mut old = Vec::with_capacity(2);
                 for (i, p) in [op, rb].into_iter().enumerate() {
-                    let (dir, mut sink) = self.sink(ports, i);
-                    old.push(dir.swap_predictor(p, &replays[i], now, &mut sink));
+                    match self.sink(ports, i) {
+                        Some((dir, mut sink)) => {
+                            old.push(dir.swap_predictor(p, &replays[i], now, &mut sink));
+                        }
+                        None => old.push(p),
+                    }
                 }
                 drop_off_thread(old, self.config.realtime.worker_cpus.clone());
                 self.service.ready();
@@ -590,9 +558,13 @@ impl State {
             }
             None => {}
         }
+        if now >= house.next_presence_ns {
+            house.next_presence_ns = now + PRESENCE_INTERVAL_NS;
+            ports.update_presence(&self.node);
+        }
         if now >= house.next_stats_ns {
             house.next_stats_ns = now + house.stats_ns;
-            let snapshot = self.publish_stats(now)?;
+            let snapshot = self.publish_stats(ports, now)?;
             if now >= house.next_log_ns {
                 house.next_log_ns = now + house.log_ns;
                 for d in &snapshot.directions {
@@ -604,10 +576,10 @@ impl State {
         Ok(None)
     }
 
-    fn publish_stats(&mut self, now: u64) -> Result<StatsSnapshot, GatewayError> {
+    fn publish_stats(&mut self, ports: &Ports, now: u64) -> Result<StatsSnapshot, GatewayError> {
         let snapshot = StatsSnapshot::of(
             now.saturating_sub(self.start_ns),
-            self.counters(),
+            self.counters(ports),
             &self.directions,
         );
         let message = snapshot.wire(&self.directions);
@@ -641,10 +613,17 @@ impl State {
 /// backlog after a stall, which then drains over a few iterations).
 const DRAIN_BUDGET: usize = 64;
 
+/// How often presence crosses the link: a peer that joins at one site is
+/// seen at the other within a tenth of a second (plus the link's latency).
+const PRESENCE_INTERVAL_NS: u64 = 100_000_000;
+
+const SIDES: [Side; 2] = [Side::Operator, Side::Robot];
+
 struct Housekeeping {
     next_check_ns: u64,
     next_stats_ns: u64,
     next_log_ns: u64,
+    next_presence_ns: u64,
     stats_ns: u64,
     log_ns: u64,
     reload: Option<Reload>,
@@ -659,6 +638,7 @@ impl Housekeeping {
             next_check_ns: now,
             next_stats_ns: now + stats_ns,
             next_log_ns: now + log_ns,
+            next_presence_ns: now,
             stats_ns,
             log_ns,
             reload: None,

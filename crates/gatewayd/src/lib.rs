@@ -87,22 +87,25 @@
 //! `peer` plays the operator or the robot ([`run_peer`]).
 
 #![deny(missing_docs)]
-// Only two modules speak to the kernel directly: the clock (clock_gettime
-// and a timerfd, which no maintained crate offers as an iceoryx2 WaitSet
-// source) and the realtime settings (affinity, SCHED_FIFO, mlockall);
-// everything else stays safe Rust.
+// Only three modules speak to the kernel directly: the clock (clock_gettime
+// and a timerfd) and the wake-up (an eventfd), which no maintained crate
+// offers as iceoryx2 WaitSet sources, and the realtime settings (affinity,
+// SCHED_FIFO, mlockall); everything else stays safe Rust.
 #![deny(unsafe_code)]
 
 #[allow(unsafe_code)]
 mod clock;
 mod config;
+mod control;
 mod counters;
 mod describe;
 mod direction;
 mod gateway;
 mod ipc;
+mod link;
 mod metrics;
 mod peer;
+mod ports;
 mod predictors;
 #[allow(unsafe_code)]
 mod realtime;
@@ -111,25 +114,29 @@ mod reload;
 mod score;
 mod service;
 mod sink;
+#[allow(unsafe_code)]
+mod wakeup;
 
 pub use clock::{DeadlineTimer, monotonic_ns, wall_ns};
 pub use config::{
-    Config, ConfigError, DemoConfig, DirectionConfig, MetricsConfig, RecorderPolicy,
-    RecordingConfig, Services, WaitStrategy,
+    Config, ConfigError, DemoConfig, DirectionConfig, LinkConfig, LinkMode, MetricsConfig,
+    RecorderPolicy, RecordingConfig, Services, TlsConfig, WaitStrategy,
 };
+pub use control::{Control, ExitReason};
 pub use counters::{DirectionCounters, REJECT_REASONS};
 pub use describe::describe;
 pub use direction::{
     Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope,
     REJECT_REPORT_NS, Replay, SWAP_CATCH_UP, SafetyParams, SafetyReason, StreamParams,
 };
-pub use gateway::{Control, ExitReason, Gateway, GatewayError, Summary};
+pub use gateway::{Gateway, GatewayError, Summary};
 pub use ipc::{
     IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
 };
+pub use link::{Link, LinkError};
 pub use metrics::{
-    ChannelAccuracy, DirectionStats, DirectionStatsWire, GatewayCounters, PrometheusEndpoint,
-    StatsMessage, StatsSnapshot,
+    ChannelAccuracy, DirectionStats, DirectionStatsWire, GatewayCounters, LinkCounters,
+    PrometheusEndpoint, StatsMessage, StatsSnapshot,
 };
 pub use peer::{PeerError, PeerOptions, PeerReport, TraceSource, run_peer};
 pub use predictors::{ChainError, build};

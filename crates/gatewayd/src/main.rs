@@ -180,7 +180,19 @@ fn run_demo(
     let samples =
         (duration.as_secs_f64() * 1e9 / config.operator.params.stream.period_ns as f64) as u64;
     let mut peers = Peers(Vec::new());
-    for (side, seed) in [("operator", d.seed), ("robot", d.seed + 1)] {
+    // With a link, the other side's peer runs at the other site, started
+    // there by that site's `gatewayd --demo`: wait longer for it.
+    let local: Vec<(&str, u64)> = [("operator", d.seed), ("robot", d.seed + 1)]
+        .into_iter()
+        .filter(|(side, _)| {
+            config
+                .link
+                .as_ref()
+                .is_none_or(|l| l.remote.name() != *side)
+        })
+        .collect();
+    let wait_s = if config.link.is_some() { "120" } else { "10" };
+    for (side, seed) in local {
         let child = Command::new(&peer)
             .args([
                 "--config",
@@ -220,17 +232,19 @@ fn run_demo(
                 "--jitter-us",
                 &d.jitter_us.to_string(),
             ])
-            .args(["--wait-for-peers-s", "10", "--linger-ms", "300"])
+            .args(["--wait-for-peers-s", wait_s, "--linger-ms", "300"])
             .spawn()
             .with_context(|| format!("spawning the {side} peer"))?;
         peers.0.push((side.to_owned(), child));
     }
+    let who: Vec<&str> = peers.0.iter().map(|(side, _)| side.as_str()).collect();
     println!(
-        "demo: gateway + operator and robot peers for {:.0} s (Ctrl-C to stop early)",
+        "demo: gateway + {} peer(s) for {:.0} s (Ctrl-C to stop early)",
+        who.join(" and "),
         duration.as_secs_f64()
     );
     let started = Instant::now();
-    let limit = duration + Duration::from_secs(12);
+    let limit = duration + Duration::from_secs(if config.link.is_some() { 122 } else { 12 });
     let mut peers_done = false;
     let mut on_stats = |s: &StatsSnapshot| {
         print_live(s);

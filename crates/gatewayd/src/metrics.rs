@@ -65,11 +65,33 @@ pub struct GatewayCounters {
     /// Samples on an input from a publisher other than the one before it
     /// (a restarted peer, or a second publisher), operator then robot input.
     pub publisher_changes: [u64; 2],
+    /// The link to the other site (all 0 without one).
+    pub link: LinkCounters,
+}
+
+/// What crossed the link to the other site.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+pub struct LinkCounters {
+    /// Samples received from the other site and handed to the direction.
+    pub received: u64,
+    /// Payloads on the key expression that are not a wire sample (wrong
+    /// length, unknown version): dropped before the direction.
+    pub rejected: u64,
+    /// Samples dropped because the loop had not taken the ones before
+    /// (`link.queue-capacity` full: a flood).
+    pub dropped: u64,
+    /// Local samples relayed onto the link.
+    pub relayed: u64,
+    /// Local samples Zenoh refused to send.
+    pub relay_errors: u64,
+    /// 1 while the other site consumes the relayed stream.
+    pub remote_consumer: u64,
 }
 
 impl GatewayCounters {
     /// Name, help text and value of each, for the Prometheus export.
-    fn exported(&self) -> [(&'static str, &'static str, u64); 7] {
+    fn exported(&self) -> [(&'static str, &'static str, u64); 13] {
         [
             (
                 "publish_errors_operator",
@@ -106,6 +128,36 @@ impl GatewayCounters {
                 "Robot-input samples from a publisher other than the previous one.",
                 self.publisher_changes[1],
             ),
+            (
+                "link_received",
+                "Samples received from the other site.",
+                self.link.received,
+            ),
+            (
+                "link_rejected",
+                "Payloads from the other site that are not a wire sample.",
+                self.link.rejected,
+            ),
+            (
+                "link_dropped",
+                "Samples from the other site dropped with the link queue full.",
+                self.link.dropped,
+            ),
+            (
+                "link_relayed",
+                "Local samples relayed to the other site.",
+                self.link.relayed,
+            ),
+            (
+                "link_relay_errors",
+                "Local samples the link refused to send.",
+                self.link.relay_errors,
+            ),
+            (
+                "link_remote_consumer",
+                "1 while the other site consumes the relayed stream.",
+                self.link.remote_consumer,
+            ),
         ]
     }
 }
@@ -113,7 +165,7 @@ impl GatewayCounters {
 /// The message of the iceoryx2 stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.GatewayStats.v4")]
+#[type_name("tactile.GatewayStats.v5")]
 pub struct StatsMessage {
     /// Nanoseconds since the gateway started.
     pub uptime_ns: u64,

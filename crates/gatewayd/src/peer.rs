@@ -87,6 +87,9 @@ pub struct PeerOptions {
     pub record: Option<PathBuf>,
     /// Write what was sent (before impairment) to this `.npy` file, same layout.
     pub record_sent: Option<PathBuf>,
+    /// Added to every `source_time_ns`: a sender whose clock disagrees with
+    /// the gateway's host (another site's), which must not matter.
+    pub clock_offset_ns: i64,
 }
 
 /// What a peer did.
@@ -342,7 +345,7 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
                 if let Ok(s) = Sample::real(
                     opts.schema.side,
                     opts.start_sequence + k,
-                    gen_ns,
+                    gen_ns.saturating_add_signed(opts.clock_offset_ns),
                     &values[..n],
                 ) {
                     sent_rows.push(row(&s, gen_ns));
@@ -378,7 +381,7 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
             let Ok(mut sample) = Sample::real(
                 opts.schema.side,
                 opts.start_sequence + k,
-                gen_ns,
+                gen_ns.saturating_add_signed(opts.clock_offset_ns),
                 &values[..n],
             ) else {
                 continue;

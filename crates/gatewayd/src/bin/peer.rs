@@ -88,6 +88,10 @@ struct Cli {
     /// Write the generated samples (before impairment) to this .npy file.
     #[arg(long)]
     record_sent: Option<PathBuf>,
+    /// Offset of this peer's clock from the gateway host's, ms: added to
+    /// every sample's source time (a sender at another site).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    clock_offset_ms: i64,
     /// iceoryx2 node name (default: `tactile-peer-SIDE`).
     #[arg(long)]
     node_name: Option<String>,
@@ -187,6 +191,10 @@ fn options(cli: &Cli) -> Result<PeerOptions> {
         wait_for_peers: cli.wait_for_peers_s.map(Duration::from_secs_f64),
         record: cli.record.clone(),
         record_sent: cli.record_sent.clone(),
+        clock_offset_ns: cli
+            .clock_offset_ms
+            .checked_mul(1_000_000)
+            .context("--clock-offset-ms: out of range")?,
     })
 }
 

@@ -5,6 +5,9 @@
 
 mod demo;
 mod direction;
+mod link;
+#[cfg(test)]
+mod link_tests;
 mod raw;
 mod resolve;
 mod summary;
@@ -21,6 +24,8 @@ use tactile_signal::Side;
 
 use crate::direction::DirectionParams;
 use crate::realtime::RealtimeConfig;
+
+pub use link::{LinkConfig, LinkMode, TlsConfig};
 
 /// What went wrong loading a configuration. Every variant names the file and,
 /// where it applies, the dotted field path (`robot.safety.force-limit`).
@@ -202,6 +207,8 @@ pub struct Config {
     pub metrics: MetricsConfig,
     /// Demo settings.
     pub demo: DemoConfig,
+    /// The link to the other site; `None`: both peers are on this host.
+    pub link: Option<LinkConfig>,
 }
 
 impl Config {
@@ -216,11 +223,33 @@ impl Config {
     }
 
     /// Validates config text; `path` names it in errors and anchors relative paths.
+    ///
+    /// A file may start from another: `extends = "edge.toml"` (relative to
+    /// the file) reads that one first, and every key given here replaces
+    /// the base's, table by table (an array, such as a chain's members,
+    /// is replaced whole). Relative paths still resolve against the
+    /// directory of `path`, the file named on the command line.
     pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
-        let raw: raw::RawConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let parse_error = |path: &Path, e: &dyn std::fmt::Display| ConfigError::Parse {
             path: path.to_owned(),
             message: e.to_string(),
-        })?;
+        };
+        // Only a file that extends another goes through a `toml::Table`:
+        // its integers are i64, and a u64 field's overflow must still be
+        // the resolver's named refusal.
+        #[derive(Deserialize)]
+        struct Extends {
+            extends: Option<toml::Value>,
+        }
+        let probe: Extends = toml::from_str(text).map_err(|e| parse_error(path, &e))?;
+        let raw: raw::RawConfig = if probe.extends.is_some() {
+            let table: toml::Table = toml::from_str(text).map_err(|e| parse_error(path, &e))?;
+            let merged = extends(table, path, 0)?;
+            serde::Deserialize::deserialize(toml::Value::Table(merged))
+                .map_err(|e: toml::de::Error| parse_error(path, &e))?
+        } else {
+            toml::from_str(text).map_err(|e| parse_error(path, &e))?
+        };
         resolve::Resolver::new(path).resolve(raw)
     }
 
@@ -232,8 +261,71 @@ impl Config {
         }
     }
 
+    /// Whether `side`'s samples arrive over the link (predicted here).
+    pub fn arrives_over_link(&self, side: Side) -> bool {
+        self.link.as_ref().is_some_and(|l| l.remote == side)
+    }
+
+    /// Whether `side`'s samples leave over the link unpredicted (the other
+    /// site predicts them).
+    pub fn relayed_over_link(&self, side: Side) -> bool {
+        self.link
+            .as_ref()
+            .is_some_and(|l| l.remote == side.opposite())
+    }
+
     /// Both directions with their config keys, operator first.
     pub fn directions(&self) -> [(&'static str, &DirectionConfig); 2] {
         [("operator", &self.operator), ("robot", &self.robot)]
+    }
+}
+
+/// The key naming a base configuration.
+const EXTENDS: &str = "extends";
+/// Bases of bases followed at most: enough for any layering, and a cycle
+/// ends in an error rather than a stack overflow.
+const MAX_EXTENDS_DEPTH: usize = 4;
+
+/// `table` on top of the file its `extends` names (recursively).
+fn extends(mut table: toml::Table, path: &Path, depth: usize) -> Result<toml::Table, ConfigError> {
+    let Some(base) = table.remove(EXTENDS) else {
+        return Ok(table);
+    };
+    let invalid = |message: String| ConfigError::Invalid {
+        path: path.to_owned(),
+        field: EXTENDS.into(),
+        message,
+    };
+    let toml::Value::String(base) = base else {
+        return Err(invalid("must be a path to another config file".into()));
+    };
+    if depth >= MAX_EXTENDS_DEPTH {
+        return Err(invalid(format!(
+            "more than {MAX_EXTENDS_DEPTH} levels of extends (a cycle?)"
+        )));
+    }
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
+    let text = std::fs::read_to_string(&base_path).map_err(|source| ConfigError::Read {
+        path: base_path.clone(),
+        source,
+    })?;
+    let base_table: toml::Table = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+        path: base_path.clone(),
+        message: e.to_string(),
+    })?;
+    let mut merged = extends(base_table, &base_path, depth + 1)?;
+    merge(&mut merged, table);
+    Ok(merged)
+}
+
+/// Replaces `base`'s keys by `over`'s, descending into tables present in both.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
     }
 }

@@ -22,6 +22,8 @@ pub(super) struct RawConfig {
     pub(super) recording: RawRecording,
     pub(super) metrics: RawMetrics,
     pub(super) demo: RawDemo,
+    /// Absent: both peers are on this host (no link).
+    pub(super) link: Option<RawLink>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -217,4 +219,44 @@ impl Default for RawDemo {
             delay_us: 100.0,
         }
     }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub(super) struct RawLink {
+    pub(super) remote: Option<String>,
+    pub(super) mode: String,
+    pub(super) listen: Vec<String>,
+    pub(super) connect: Vec<String>,
+    pub(super) operator_key: String,
+    pub(super) robot_key: String,
+    pub(super) allow_insecure: bool,
+    pub(super) queue_capacity: usize,
+    pub(super) tls: Option<RawTls>,
+}
+
+impl Default for RawLink {
+    fn default() -> RawLink {
+        RawLink {
+            remote: None,
+            mode: "peer".into(),
+            listen: vec!["tcp/127.0.0.1:7447".into()],
+            connect: Vec::new(),
+            operator_key: "tactile/operator".into(),
+            robot_key: "tactile/robot".into(),
+            allow_insecure: false,
+            queue_capacity: 1024,
+            tls: None,
+        }
+    }
+}
+
+/// Every path is required once `[link.tls]` is present: the link
+/// authenticates both ends (mutual TLS).
+#[derive(Debug, Default, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub(super) struct RawTls {
+    pub(super) root_ca: Option<PathBuf>,
+    pub(super) certificate: Option<PathBuf>,
+    pub(super) private_key: Option<PathBuf>,
 }

@@ -146,6 +146,7 @@ impl<'a> Resolver<'a> {
             recording: self.recording(&raw.recording)?,
             metrics: self.metrics(&raw.metrics)?,
             demo: self.demo(&raw.demo)?,
+            link: self.link(&raw.link)?,
         })
     }
 

@@ -108,6 +108,32 @@ impl Config {
             m.prometheus
                 .map_or("off".to_owned(), |a| format!("on http://{a}/metrics"))
         )?;
+        match &self.link {
+            None => writeln!(out, "link       off: both peers on this host (iceoryx2)")?,
+            Some(l) => {
+                let here = l.remote.opposite();
+                writeln!(
+                    out,
+                    "link       Zenoh {:?}, listen [{}], connect [{}], TLS {}",
+                    l.mode,
+                    l.listen.join(", "),
+                    l.connect.join(", "),
+                    l.tls.as_ref().map_or("off".to_owned(), |t| format!(
+                        "mutual, CA {}",
+                        t.root_ca.display()
+                    ))
+                )?;
+                writeln!(
+                    out,
+                    "           {} at the other site: its samples arrive on `{}` and are predicted here; \
+                     {} samples are relayed unpredicted onto `{}`",
+                    l.remote.name(),
+                    l.key(l.remote),
+                    here.name(),
+                    l.key(here)
+                )?;
+            }
+        }
         let d = &self.demo;
         writeln!(
             out,

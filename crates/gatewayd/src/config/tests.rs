@@ -5,7 +5,7 @@ use tactile_predictor::PredictorSpec;
 use super::*;
 
 /// The smallest valid configuration: every required key, nothing else.
-const MINIMAL: &str = r#"
+pub(super) const MINIMAL: &str = r#"
 [gateway]
 sample-period-us = 1000
 deadline-slack-us = 1500
@@ -51,12 +51,12 @@ velocity-step = 2.5
 force-step = 4.0
 "#;
 
-fn parse(text: &str) -> Result<Config, ConfigError> {
+pub(super) fn parse(text: &str) -> Result<Config, ConfigError> {
     Config::parse(text, Path::new("/etc/tactile/edge.toml"))
 }
 
 /// The field an invalid configuration names.
-fn field_of(text: &str) -> String {
+pub(super) fn field_of(text: &str) -> String {
     match parse(text) {
         Err(ConfigError::Invalid { field, .. }) => field,
         Err(other) => panic!("expected an invalid field, got {other}"),

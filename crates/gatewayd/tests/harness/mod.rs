@@ -4,6 +4,9 @@
 
 #![allow(dead_code)]
 
+pub mod sites;
+pub mod stream;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -125,6 +128,15 @@ log-interval-s = 1
             "gatewayd",
             Command::new(GATEWAYD).arg("--config").arg(config),
             &self.dir.join("gatewayd.log"),
+        )
+    }
+
+    /// A gateway logging to `<what>.log` (several gateways in one scene).
+    pub fn gateway_named(&self, config: &Path, what: &str) -> Proc {
+        Proc::spawn(
+            what,
+            Command::new(GATEWAYD).arg("--config").arg(config),
+            &self.dir.join(format!("{what}.log")),
         )
     }
 

@@ -1,0 +1,363 @@
+//! The link between sites: what a Zenoh hop adds over a plain UDP socket,
+//! and the operator → robot latency across two gateways joined by Zenoh.
+//!
+//! **The hop.** Round trips between this process and an echo process (this
+//! same binary, re-executed), over a raw UDP socket pair and over Zenoh
+//! (TCP and UDP transports, peer mode, loopback), in event mode (the
+//! receiver sleeps until the sample arrives) and spin mode (it polls). The
+//! Zenoh side receives as the gateway does: Zenoh's callback queues the
+//! sample and the waiting thread takes it. Both paths run in alternating
+//! phases of the same run; the added latency per hop is half the
+//! difference of the round trips.
+//!
+//! **End to end.** A sample sent into the operator's site (iceoryx2) and
+//! taken at the robot's site (iceoryx2), through the operator site's relay,
+//! Zenoh over TCP and the robot site's gateway, against the same sample
+//! through one gateway on one host, interleaved in the same run.
+
+use std::net::UdpSocket;
+use std::sync::mpsc::{Receiver, sync_channel};
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group};
+use hdrhistogram::Histogram;
+use zenoh::Wait;
+
+/// The environment variable that turns this binary into the echo process.
+const ECHO: &str = "TACTILE_LINK_ECHO";
+const ROUND_TRIPS: usize = 10_000;
+const PHASES: usize = 5;
+const PAYLOAD: usize = 288;
+
+/// How the receiving end waits.
+#[derive(Clone, Copy, PartialEq)]
+enum Receive {
+    Event,
+    Spin,
+}
+
+impl Receive {
+    fn name(self) -> &'static str {
+        match self {
+            Receive::Event => "event",
+            Receive::Spin => "spin",
+        }
+    }
+}
+
+/// Waits for the next queued message, sleeping or polling.
+fn take(rx: &Receiver<Vec<u8>>, wait: Receive) -> Vec<u8> {
+    match wait {
+        Receive::Event => rx.recv().expect("queue"),
+        Receive::Spin => loop {
+            if let Ok(m) = rx.try_recv() {
+                return m;
+            }
+            std::hint::spin_loop();
+        },
+    }
+}
+
+fn zenoh_session(listen: &[String], connect: &[String]) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    let list = |v: &[String]| serde_json::to_string(v).expect("json");
+    c.insert_json5("mode", r#""peer""#).expect("mode");
+    c.insert_json5("listen/endpoints", &list(listen))
+        .expect("listen");
+    c.insert_json5("connect/endpoints", &list(connect))
+        .expect("connect");
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .expect("scouting");
+    zenoh::open(c).wait().expect("zenoh session")
+}
+
+/// A publisher on `put` and a queue fed by a subscriber on `sub`, as the
+/// gateway's link declares them.
+fn zenoh_ends(
+    session: &zenoh::Session,
+    put: &str,
+    sub: &str,
+) -> (
+    zenoh::pubsub::Publisher<'static>,
+    zenoh::pubsub::Subscriber<()>,
+    Receiver<Vec<u8>>,
+) {
+    let publisher = session
+        .declare_publisher(put.to_owned())
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .priority(zenoh::qos::Priority::RealTime)
+        .express(true)
+        .wait()
+        .expect("publisher");
+    let (tx, rx) = sync_channel(1024);
+    let subscriber = session
+        .declare_subscriber(sub.to_owned())
+        .callback(move |s| {
+            let _ = tx.try_send(s.payload().to_bytes().into_owned());
+        })
+        .wait()
+        .expect("subscriber");
+    (publisher, subscriber, rx)
+}
+
+/// The echo process: `udp:<wait>:<own port>:<bench port>` or
+/// `zenoh:<wait>:<endpoint>`; answers until killed.
+fn echo(spec: &str) {
+    let parts: Vec<&str> = spec.split(':').collect();
+    let wait = if parts[1] == "spin" {
+        Receive::Spin
+    } else {
+        Receive::Event
+    };
+    if parts[0] == "udp" {
+        let socket =
+            UdpSocket::bind(("127.0.0.1", parts[2].parse::<u16>().expect("port"))).expect("bind");
+        let back = ("127.0.0.1", parts[3].parse::<u16>().expect("port"));
+        socket.set_nonblocking(wait == Receive::Spin).expect("mode");
+        let mut buf = [0u8; 2048];
+        loop {
+            match socket.recv(&mut buf) {
+                Ok(n) => {
+                    let _ = socket.send_to(&buf[..n], back);
+                }
+                Err(_) => std::hint::spin_loop(),
+            }
+        }
+    } else {
+        let endpoint = parts[2..].join(":");
+        let session = zenoh_session(&[], &[endpoint]);
+        let (publisher, _subscriber, rx) = zenoh_ends(&session, "bench/pong", "bench/ping");
+        loop {
+            let m = take(&rx, wait);
+            publisher.put(m).wait().expect("put");
+        }
+    }
+}
+
+/// A child process killed on drop.
+struct Child(std::process::Child);
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn_echo(spec: &str) -> Child {
+    let exe = std::env::current_exe().expect("bench binary");
+    Child(
+        std::process::Command::new(exe)
+            .env(ECHO, spec)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .expect("echo process"),
+    )
+}
+
+fn free_port() -> u16 {
+    let s = UdpSocket::bind("127.0.0.1:0").expect("bind");
+    s.local_addr().expect("addr").port()
+}
+
+/// One path's round trip: send one payload, wait for its echo.
+trait Path {
+    fn round_trip(&mut self, seq: u64) -> u64;
+}
+
+struct UdpPath {
+    socket: UdpSocket,
+    wait: Receive,
+    _echo: Child,
+}
+
+impl UdpPath {
+    fn new(wait: Receive) -> UdpPath {
+        let (own, theirs) = (free_port(), free_port());
+        let socket = UdpSocket::bind(("127.0.0.1", own)).expect("bind");
+        socket.set_nonblocking(wait == Receive::Spin).expect("mode");
+        socket.connect(("127.0.0.1", theirs)).expect("connect");
+        let echo = spawn_echo(&format!("udp:{}:{theirs}:{own}", wait.name()));
+        let mut path = UdpPath {
+            socket,
+            wait,
+            _echo: echo,
+        };
+        // The echo binds after it starts: retry until it answers.
+        path.socket
+            .set_read_timeout(Some(Duration::from_millis(20)))
+            .expect("timeout");
+        let start = Instant::now();
+        loop {
+            let _ = path.socket.send(&[0u8; PAYLOAD]);
+            let mut buf = [0u8; 2048];
+            let until = Instant::now() + Duration::from_millis(20);
+            let mut answered = false;
+            while Instant::now() < until {
+                if path.socket.recv(&mut buf).is_ok() {
+                    answered = true;
+                    break;
+                }
+            }
+            if answered {
+                break;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "udp echo never answered"
+            );
+        }
+        path.socket.set_read_timeout(None).expect("timeout");
+        path
+    }
+}
+
+impl Path for UdpPath {
+    fn round_trip(&mut self, seq: u64) -> u64 {
+        let mut payload = [0u8; PAYLOAD];
+        payload[..8].copy_from_slice(&seq.to_le_bytes());
+        let mut buf = [0u8; 2048];
+        let t0 = Instant::now();
+        self.socket.send(&payload).expect("send");
+        loop {
+            match self.socket.recv(&mut buf) {
+                Ok(n) if n >= 8 && buf[..8] == seq.to_le_bytes() => {
+                    return t0.elapsed().as_nanos() as u64;
+                }
+                Ok(_) => {}
+                Err(_) if self.wait == Receive::Spin => std::hint::spin_loop(),
+                Err(e) => panic!("udp recv: {e}"),
+            }
+        }
+    }
+}
+
+struct ZenohPath {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    rx: Receiver<Vec<u8>>,
+    wait: Receive,
+    _session: zenoh::Session,
+    _echo: Child,
+}
+
+impl ZenohPath {
+    fn new(proto: &str, wait: Receive) -> ZenohPath {
+        let endpoint = format!("{proto}/127.0.0.1:{}", free_port());
+        let session = zenoh_session(std::slice::from_ref(&endpoint), &[]);
+        let (publisher, subscriber, rx) = zenoh_ends(&session, "bench/ping", "bench/pong");
+        let echo = spawn_echo(&format!("zenoh:{}:{endpoint}", wait.name()));
+        let start = Instant::now();
+        loop {
+            publisher.put(vec![0u8; PAYLOAD]).wait().expect("put");
+            if rx.recv_timeout(Duration::from_millis(20)).is_ok() {
+                break;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "zenoh echo never answered"
+            );
+        }
+        while rx.try_recv().is_ok() {}
+        ZenohPath {
+            publisher,
+            _subscriber: subscriber,
+            rx,
+            wait,
+            _session: session,
+            _echo: echo,
+        }
+    }
+}
+
+impl Path for ZenohPath {
+    fn round_trip(&mut self, seq: u64) -> u64 {
+        let mut payload = vec![0u8; PAYLOAD];
+        payload[..8].copy_from_slice(&seq.to_le_bytes());
+        let t0 = Instant::now();
+        self.publisher.put(payload).wait().expect("put");
+        loop {
+            let m = take(&self.rx, self.wait);
+            if m.len() >= 8 && m[..8] == seq.to_le_bytes() {
+                return t0.elapsed().as_nanos() as u64;
+            }
+        }
+    }
+}
+
+fn us(h: &Histogram<u64>, q: f64) -> f64 {
+    h.value_at_quantile(q) as f64 / 1e3
+}
+
+/// The hop: raw UDP and Zenoh round trips in alternating phases.
+fn hop(c: &mut Criterion) {
+    for wait in [Receive::Event, Receive::Spin] {
+        for proto in ["tcp", "udp"] {
+            let mut raw = UdpPath::new(wait);
+            let mut zenoh = ZenohPath::new(proto, wait);
+            let mut hr = Histogram::<u64>::new(3).expect("hist");
+            let mut hz = Histogram::<u64>::new(3).expect("hist");
+            let mut seq = 1u64;
+            for _ in 0..PHASES {
+                for (path, h) in [
+                    (&mut raw as &mut dyn Path, &mut hr),
+                    (&mut zenoh as &mut dyn Path, &mut hz),
+                ] {
+                    for _ in 0..ROUND_TRIPS / PHASES {
+                        seq += 1;
+                        h.record(path.round_trip(seq)).expect("record");
+                    }
+                }
+            }
+            let label = format!("[{}] zenoh/{proto}", wait.name());
+            println!(
+                "{label}: round trip p50 {:.1} us p99 {:.1} us; raw UDP p50 {:.1} us p99 {:.1} us; \
+                 added per hop p50 {:.1} us p99 {:.1} us (targets 30 / 100) (n = {} each)",
+                us(&hz, 0.5),
+                us(&hz, 0.99),
+                us(&hr, 0.5),
+                us(&hr, 0.99),
+                (us(&hz, 0.5) - us(&hr, 0.5)) / 2.0,
+                (us(&hz, 0.99) - us(&hr, 0.99)) / 2.0,
+                hz.len()
+            );
+            let mut group = c.benchmark_group(format!("link_hop_{}_{proto}", wait.name()));
+            group.bench_function("raw_udp_round_trip", |b| {
+                b.iter_custom(|iters| {
+                    (0..iters)
+                        .map(|_| {
+                            seq += 1;
+                            Duration::from_nanos(raw.round_trip(seq))
+                        })
+                        .sum()
+                })
+            });
+            group.bench_function("zenoh_round_trip", |b| {
+                b.iter_custom(|iters| {
+                    (0..iters)
+                        .map(|_| {
+                            seq += 1;
+                            Duration::from_nanos(zenoh.round_trip(seq))
+                        })
+                        .sum()
+                })
+            });
+            group.finish();
+        }
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    targets = hop
+}
+
+fn main() {
+    if let Ok(spec) = std::env::var(ECHO) {
+        echo(&spec);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

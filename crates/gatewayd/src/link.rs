@@ -1,0 +1,297 @@
+//! The network leg between the operator's site and the robot's, on Zenoh.
+//!
+//! Each site runs a gateway beside its local peer on iceoryx2. A direction
+//! is predicted at its receiving edge: the other site's samples arrive here
+//! over Zenoh and enter the same direction logic as an iceoryx2 input (the
+//! same validation, deadlines, substitutes and safety hold), while this
+//! site's samples are relayed onto Zenoh as they arrive, unpredicted.
+//!
+//! On the wire a sample is its 288 little-endian bytes
+//! ([`Sample::to_le_bytes`]), encoding `application/octet-stream;tactile.Sample.v1`.
+//! A payload of any other length or encoding is rejected and counted;
+//! the direction validates the rest as it validates an iceoryx2 sample.
+//!
+//! The two hosts' clocks need not agree. Deadlines come from this host's
+//! monotonic clock at arrival (the direction learns the arrival schedule
+//! from the arrivals themselves); the sender's `source_time_ns` is only ever
+//! compared with the same sender's earlier ones.
+//!
+//! Presence crosses the link as Zenoh liveliness: the receiving site
+//! declares `<key>/consumer` while its local peer subscribes to the
+//! stream, and the relaying site holds an iceoryx2 subscriber on the
+//! relayed side's output service meanwhile, so that a local peer waiting
+//! for the other peer sees it exactly as it would on one host.
+
+use std::cell::{Cell, RefCell};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+
+use zenoh::Wait;
+use zenoh::bytes::Encoding;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+
+use crate::config::LinkConfig;
+use crate::metrics::LinkCounters;
+use crate::wakeup::Wakeup;
+use tactile_signal::{SAMPLE_TYPE_NAME, Sample, Side};
+
+/// Failures opening the link, each naming what was being opened.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LinkError {
+    /// The Zenoh session could not be opened (a port in use, a certificate
+    /// that cannot be read).
+    #[error("cannot open the Zenoh session (listen [{listen}], connect [{connect}]): {message}")]
+    Open {
+        /// The listen endpoints.
+        listen: String,
+        /// The connect endpoints.
+        connect: String,
+        /// Zenoh's diagnosis.
+        message: String,
+    },
+    /// A publisher, subscriber or liveliness token could not be declared.
+    #[error("cannot declare the Zenoh {what} on `{key}`: {message}")]
+    Declare {
+        /// What was declared.
+        what: &'static str,
+        /// Its key expression.
+        key: String,
+        /// Zenoh's diagnosis.
+        message: String,
+    },
+    /// The wake-up descriptor of the forwarding loop could not be created.
+    #[error("cannot create the link's eventfd: {0}")]
+    Wakeup(std::io::Error),
+}
+
+/// The encoding every sample carries on the link.
+fn sample_encoding() -> Encoding {
+    Encoding::APPLICATION_OCTET_STREAM.with_schema(SAMPLE_TYPE_NAME)
+}
+
+/// Counters written by Zenoh's receiving thread.
+#[derive(Debug, Default)]
+struct Inbound {
+    received: AtomicU64,
+    rejected: AtomicU64,
+    dropped: AtomicU64,
+}
+
+/// The open link: the inbound stream of the remote side, the relay of the
+/// local one, and presence both ways.
+pub struct Link {
+    remote: Side,
+    queue: Receiver<Sample>,
+    wakeup: Arc<Wakeup>,
+    inbound: Arc<Inbound>,
+    relay: Publisher<'static>,
+    relayed: Cell<u64>,
+    relay_errors: Cell<u64>,
+    consumer_key: String,
+    consumer_token: RefCell<Option<LivelinessToken>>,
+    remote_consumer: Arc<AtomicBool>,
+    // Declared for their callbacks; undeclared on drop, before the session.
+    _subscriber: Subscriber<()>,
+    _presence: Subscriber<()>,
+    session: zenoh::Session,
+}
+
+impl std::fmt::Debug for Link {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Link")
+            .field("remote", &self.remote)
+            .field("session", &self.session.zid())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Link {
+    /// Opens the session and declares the subscriber of the remote side's
+    /// samples, the publisher of the local side's, and the presence watch.
+    pub fn open(config: &LinkConfig) -> Result<Link, LinkError> {
+        let zconfig = config.zenoh_config().map_err(|message| LinkError::Open {
+            listen: config.listen.join(", "),
+            connect: config.connect.join(", "),
+            message,
+        })?;
+        let session = zenoh::open(zconfig).wait().map_err(|e| LinkError::Open {
+            listen: config.listen.join(", "),
+            connect: config.connect.join(", "),
+            message: e.to_string(),
+        })?;
+        let declare = |what: &'static str, key: &str| {
+            let key = key.to_owned();
+            move |e: zenoh::Error| LinkError::Declare {
+                what,
+                key,
+                message: e.to_string(),
+            }
+        };
+        let remote = config.remote;
+        let local = remote.opposite();
+
+        let wakeup = Arc::new(Wakeup::new().map_err(LinkError::Wakeup)?);
+        let inbound = Arc::new(Inbound::default());
+        let (tx, queue) = sync_channel(config.queue_capacity);
+        let in_key = config.key(remote);
+        let subscriber = session
+            .declare_subscriber(in_key)
+            .callback({
+                let (wakeup, inbound) = (wakeup.clone(), inbound.clone());
+                move |sample| receive(&sample, &tx, &wakeup, &inbound)
+            })
+            .wait()
+            .map_err(declare("subscriber", in_key))?;
+
+        let out_key = config.key(local);
+        // Samples go out at once (no batching), ahead of any other traffic,
+        // and are dropped rather than block the forwarding loop when the
+        // link is congested: a late sample is one the other site substitutes.
+        let relay = session
+            .declare_publisher(out_key.to_owned())
+            .encoding(sample_encoding())
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(declare("publisher", out_key))?;
+
+        let remote_consumer = Arc::new(AtomicBool::new(false));
+        let watched = config.consumer_key(local);
+        let presence = session
+            .liveliness()
+            .declare_subscriber(&watched)
+            .history(true)
+            .callback({
+                let flag = remote_consumer.clone();
+                move |sample| flag.store(sample.kind() == SampleKind::Put, Ordering::Relaxed)
+            })
+            .wait()
+            .map_err(declare("liveliness subscriber", &watched))?;
+        tracing::info!(
+            zid = %session.zid(),
+            listen = %config.listen.join(", "),
+            connect = %config.connect.join(", "),
+            "link open: {} samples arrive on `{in_key}`, {} samples leave on `{out_key}`",
+            remote.name(),
+            local.name(),
+        );
+        Ok(Link {
+            remote,
+            queue,
+            wakeup,
+            inbound,
+            relay,
+            relayed: Cell::new(0),
+            relay_errors: Cell::new(0),
+            consumer_key: config.consumer_key(remote),
+            consumer_token: RefCell::new(None),
+            remote_consumer,
+            _subscriber: subscriber,
+            _presence: presence,
+            session,
+        })
+    }
+
+    /// The side whose samples arrive over the link.
+    pub fn remote(&self) -> Side {
+        self.remote
+    }
+
+    /// The next sample from the other site, in arrival order.
+    pub fn receive(&self) -> Option<Sample> {
+        self.queue.try_recv().ok()
+    }
+
+    /// Readable while samples wait: attach it to the WaitSet.
+    pub fn wakeup(&self) -> &Wakeup {
+        &self.wakeup
+    }
+
+    /// Sends a local sample to the other site. A refusal is counted, never
+    /// waited on: the other site substitutes what does not arrive.
+    pub fn relay(&self, sample: &Sample) {
+        match self.relay.put(sample.to_le_bytes().to_vec()).wait() {
+            Ok(()) => self.relayed.set(self.relayed.get() + 1),
+            Err(e) => {
+                let errors = self.relay_errors.get() + 1;
+                self.relay_errors.set(errors);
+                if errors.is_power_of_two() {
+                    tracing::warn!(errors, "link relay refused: {e}");
+                }
+            }
+        }
+    }
+
+    /// Tells the other site whether the remote side's stream has a consumer
+    /// here (the local peer subscribes to its output service).
+    pub fn set_local_consumer(&self, present: bool) {
+        let mut token = self.consumer_token.borrow_mut();
+        match (present, token.is_some()) {
+            (true, false) => {
+                match self
+                    .session
+                    .liveliness()
+                    .declare_token(&self.consumer_key)
+                    .wait()
+                {
+                    Ok(t) => *token = Some(t),
+                    Err(e) => tracing::warn!("cannot declare `{}`: {e}", self.consumer_key),
+                }
+            }
+            (false, true) => *token = None,
+            _ => {}
+        }
+    }
+
+    /// Whether the other site consumes the stream relayed from here.
+    pub fn remote_consumer(&self) -> bool {
+        self.remote_consumer.load(Ordering::Relaxed)
+    }
+
+    /// What crossed the link so far.
+    pub fn counters(&self) -> LinkCounters {
+        LinkCounters {
+            received: self.inbound.received.load(Ordering::Relaxed),
+            rejected: self.inbound.rejected.load(Ordering::Relaxed),
+            dropped: self.inbound.dropped.load(Ordering::Relaxed),
+            relayed: self.relayed.get(),
+            relay_errors: self.relay_errors.get(),
+            remote_consumer: u64::from(self.remote_consumer()),
+        }
+    }
+}
+
+/// Zenoh's receiving thread: decode, queue, wake the loop. Nothing here
+/// blocks: a full queue drops the newest sample and counts it.
+fn receive(
+    sample: &zenoh::sample::Sample,
+    queue: &SyncSender<Sample>,
+    wakeup: &Wakeup,
+    counters: &Inbound,
+) {
+    let expected = sample.encoding() == &sample_encoding();
+    let decoded = expected
+        .then(|| Sample::from_le_bytes(&sample.payload().to_bytes()).ok())
+        .flatten();
+    let Some(decoded) = decoded else {
+        counters.rejected.fetch_add(1, Ordering::Relaxed);
+        return;
+    };
+    match queue.try_send(decoded) {
+        Ok(()) => {
+            counters.received.fetch_add(1, Ordering::Relaxed);
+            wakeup.notify();
+        }
+        Err(TrySendError::Full(_)) => {
+            counters.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+        // The gateway is shutting down.
+        Err(TrySendError::Disconnected(_)) => {}
+    }
+}

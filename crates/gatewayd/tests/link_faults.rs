@@ -1,0 +1,317 @@
+//! The link between sites under faults: hostile payloads and a flood on the
+//! key expression, the link cut (a blackhole: the lease expires) and
+//! restored, and the other site's gateway killed and restarted. Each time
+//! the robot receives only finite values inside the envelope, every
+//! delivered sequence once, and the stream resumes without a restart.
+
+mod harness;
+
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use harness::sites::{free_port, recorded, site_configs, site_stats, spawn_peer};
+use harness::{REAL, Row, Scene, read_rows};
+use tactile_signal::{SAMPLE_TYPE_NAME, Sample, Side};
+use zenoh::Wait;
+
+/// `SampleFlags::HELD`: the safety hold's output (the stream lost).
+const HELD: u32 = 4;
+/// The harness config's force limit and the paper schema's force channels.
+const FORCE_LIMIT: f64 = 20.0;
+
+/// Every row finite and inside the force envelope, sequences increasing.
+fn check_safe_and_ordered(what: &str, rows: &[Row]) {
+    for pair in rows.windows(2) {
+        assert!(
+            pair[0].sequence < pair[1].sequence,
+            "{what}: {} then {}",
+            pair[0].sequence,
+            pair[1].sequence
+        );
+    }
+    for r in rows {
+        assert!(r.values[..9].iter().all(|v| v.is_finite()), "{what}: {r:?}");
+        assert!(
+            r.values[6..9].iter().all(|f| f.abs() <= FORCE_LIMIT),
+            "{what}: force outside the envelope {r:?}"
+        );
+    }
+}
+
+/// A clean stream of `samples` from the side's peer (no impairment).
+fn clean_args(samples: u64, wait: bool) -> Vec<String> {
+    let mut args = vec![
+        "--samples".to_owned(),
+        samples.to_string(),
+        "--linger-ms".into(),
+        "800".into(),
+    ];
+    if wait {
+        args.extend(["--wait-for-peers-s".into(), "60".into()]);
+    }
+    args
+}
+
+#[test]
+fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot() {
+    let scene = Scene::new("link-hostile");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port("tcp"));
+    let [robot_site, _] =
+        site_configs(&scene, "event", &endpoint, &endpoint, "queue-capacity = 64");
+    let mut gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
+    // The robot's peer alone (the operator's site is this test): it sends
+    // for 6 s and records what the gateway gives it of the operator.
+    let args = recorded(&scene, "robot", clean_args(6000, false));
+    let mut robot = spawn_peer(&scene, &robot_site, "robot", &args);
+
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", r#""peer""#).expect("mode");
+    config
+        .insert_json5("listen/endpoints", "[]")
+        .expect("listen");
+    config
+        .insert_json5("connect/endpoints", &format!(r#"["{endpoint}"]"#))
+        .expect("connect");
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .expect("scouting");
+    let session = zenoh::open(config).wait().expect("zenoh session");
+    let key = format!("{}/operator", scene.name);
+    let encoding = zenoh::bytes::Encoding::APPLICATION_OCTET_STREAM.with_schema(SAMPLE_TYPE_NAME);
+    let attacker = session
+        .declare_publisher(key.clone())
+        .encoding(encoding.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .expect("publisher");
+    let start = Instant::now();
+    while !attacker
+        .matching_status()
+        .wait()
+        .expect("matching")
+        .matching()
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the gateway never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Wrong lengths under the right encoding; the right length under another.
+    for len in [0usize, 1, 287, 289, 4096] {
+        for _ in 0..20 {
+            attacker.put(vec![0xA5u8; len]).wait().expect("put");
+        }
+    }
+    let other = session
+        .declare_publisher(key.clone())
+        .encoding(zenoh::bytes::Encoding::TEXT_PLAIN)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .expect("publisher");
+    let valid = Sample::real(Side::Operator, 0, 0, &[0.1; 9]).expect("sample");
+    for _ in 0..100 {
+        other.put(valid.to_le_bytes().to_vec()).wait().expect("put");
+    }
+    // Valid length and encoding, hostile content: the direction's own
+    // validation rejects each (NaN, infinity, beyond the envelope, the
+    // wrong side, a sequence past the largest, an unknown version).
+    let mut hostile = Vec::new();
+    for (i, bad) in [f64::NAN, f64::INFINITY, 1e300].into_iter().enumerate() {
+        let mut v = [0.1; 9];
+        v[6 + i] = bad;
+        let mut s = valid;
+        s.values[..9].copy_from_slice(&v);
+        hostile.push(s);
+    }
+    let mut wrong_side = valid;
+    wrong_side.side = 2;
+    let mut beyond = valid;
+    beyond.sequence = u64::MAX;
+    let mut version = valid;
+    version.version = 9;
+    hostile.extend([wrong_side, beyond, version]);
+    for s in &hostile {
+        for _ in 0..10 {
+            attacker.put(s.to_le_bytes().to_vec()).wait().expect("put");
+        }
+    }
+    // A flood: 30,000 valid samples as fast as the link takes them.
+    let flood = 30_000u64;
+    for seq in 1..=flood {
+        let s = Sample::real(Side::Operator, seq, seq * 1_000_000, &[0.1; 9]).expect("sample");
+        attacker.put(s.to_le_bytes().to_vec()).wait().expect("put");
+    }
+    robot.wait_success(&scene);
+    drop((attacker, other));
+    session.close().wait().expect("close");
+    gw.signal(libc::SIGTERM);
+    gw.wait_success(&scene);
+
+    let stats = site_stats(&scene, "robot-site");
+    let link = stats.gateway.link;
+    assert_eq!(link.rejected, 200, "{link:?}");
+    assert!(
+        link.dropped > 0,
+        "a flood of {flood} into a queue of 64: {link:?}"
+    );
+    assert_eq!(link.received + link.dropped, flood + 60, "{link:?}");
+    let operator = &stats.directions[0].counters;
+    assert!(operator.malformed_total() >= 50, "{operator:?}");
+    let rows = read_rows(&scene.dir.join("robot_rx.npy"));
+    check_safe_and_ordered("robot", &rows);
+    assert!(
+        rows.iter().any(|r| r.flags & REAL != 0),
+        "nothing of the flood forwarded"
+    );
+}
+
+/// A TCP forwarder in front of the robot's site that can turn into a
+/// blackhole: bytes are read and dropped both ways, connections stay open,
+/// so only the Zenoh lease notices. New connections are accepted and closed
+/// while cut.
+struct Blackhole {
+    port: u16,
+    cut: Arc<AtomicBool>,
+}
+
+impl Blackhole {
+    fn new(target: u16) -> Blackhole {
+        let listener = TcpListener::bind("127.0.0.1:0").expect("proxy bind");
+        let port = listener.local_addr().expect("addr").port();
+        let cut = Arc::new(AtomicBool::new(false));
+        let flag = cut.clone();
+        std::thread::spawn(move || {
+            for client in listener.incoming().flatten() {
+                if flag.load(Ordering::Relaxed) {
+                    continue;
+                }
+                let Ok(server) = TcpStream::connect(("127.0.0.1", target)) else {
+                    continue;
+                };
+                let _ = (client.set_nodelay(true), server.set_nodelay(true));
+                for (mut from, mut to) in [
+                    (
+                        client.try_clone().expect("clone"),
+                        server.try_clone().expect("clone"),
+                    ),
+                    (server, client),
+                ] {
+                    let flag = flag.clone();
+                    std::thread::spawn(move || {
+                        let mut buf = [0u8; 16384];
+                        while let Ok(n @ 1..) = from.read(&mut buf) {
+                            if !flag.load(Ordering::Relaxed) && to.write_all(&buf[..n]).is_err() {
+                                break;
+                            }
+                        }
+                        let _ = to.shutdown(std::net::Shutdown::Both);
+                    });
+                }
+            }
+        });
+        Blackhole { port, cut }
+    }
+
+    fn set_cut(&self, cut: bool) {
+        self.cut.store(cut, Ordering::Relaxed);
+    }
+}
+
+/// The two sites through the blackhole: the operator's peer sends for
+/// `samples` ms, the robot's too. Returns the scene and both received records.
+fn cut_and_restore(
+    name: &str,
+    fault: impl FnOnce(&Scene, &Blackhole, &mut harness::Proc, &std::path::Path),
+) -> (Vec<Row>, Vec<Row>) {
+    let scene = Scene::new(name);
+    let listen_port = free_port("tcp");
+    let hole = Blackhole::new(listen_port);
+    let [robot_site, operator_site] = site_configs(
+        &scene,
+        "event",
+        &format!("tcp/127.0.0.1:{listen_port}"),
+        &format!("tcp/127.0.0.1:{}", hole.port),
+        "",
+    );
+    let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
+    let mut operator_gw = scene.gateway_named(&operator_site, "gatewayd-operator-site");
+    let samples = 12_000;
+    let rb = recorded(&scene, "robot", clean_args(samples, true));
+    let op = recorded(&scene, "operator", clean_args(samples, true));
+    let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
+    let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
+    // Both peers are sending once the robot's gateway logs the stream.
+    robot_gw.wait_for_log(&scene, "stream started");
+    std::thread::sleep(Duration::from_millis(2000));
+    fault(&scene, &hole, &mut operator_gw, &operator_site);
+    robot.wait_success(&scene);
+    operator.wait_success(&scene);
+    for gw in [&mut robot_gw, &mut operator_gw] {
+        gw.signal(libc::SIGTERM);
+        gw.wait_success(&scene);
+    }
+    let robot_rx = read_rows(&scene.dir.join("robot_rx.npy"));
+    let operator_rx = read_rows(&scene.dir.join("operator_rx.npy"));
+    let stats = site_stats(&scene, "robot-site");
+    // The robot's site held the operator's stream through the fault.
+    assert!(
+        stats.directions[0].counters.held > 0,
+        "{:?}",
+        stats.directions[0]
+    );
+    (robot_rx, operator_rx)
+}
+
+/// The stream was held (the safe state) at the fault, and real samples came
+/// back after it, well before the end.
+fn check_held_then_resumed(what: &str, rows: &[Row], samples: u64) {
+    check_safe_and_ordered(what, rows);
+    let held = rows
+        .iter()
+        .position(|r| r.flags & HELD != 0)
+        .unwrap_or_else(|| panic!("{what}: never held"));
+    let resumed = rows[held..]
+        .iter()
+        .find(|r| r.flags & REAL != 0 && r.flags & HELD == 0)
+        .unwrap_or_else(|| panic!("{what}: no real sample after the hold"));
+    assert!(
+        resumed.sequence < samples - 2000,
+        "{what}: resumed only at {} of {samples}",
+        resumed.sequence
+    );
+    let after = rows
+        .iter()
+        .filter(|r| r.sequence > resumed.sequence && r.flags & REAL != 0)
+        .count();
+    assert!(after > 1000, "{what}: {after} real samples after resuming");
+}
+
+#[test]
+fn a_cut_link_holds_the_stream_and_it_resumes_when_the_link_returns() {
+    let (robot_rx, operator_rx) = cut_and_restore("link-cut", |_, hole, _, _| {
+        // Longer than the 3 s lease: both sessions drop the link, then
+        // reconnect through the proxy once it forwards again.
+        hole.set_cut(true);
+        std::thread::sleep(Duration::from_millis(4500));
+        hole.set_cut(false);
+    });
+    check_held_then_resumed("robot", &robot_rx, 12_000);
+    check_held_then_resumed("operator", &operator_rx, 12_000);
+}
+
+#[test]
+fn the_other_sites_gateway_killed_and_restarted_is_rejoined() {
+    let (robot_rx, operator_rx) =
+        cut_and_restore("link-restart", |scene, _, operator_gw, config| {
+            operator_gw.signal(libc::SIGKILL);
+            let _ = operator_gw.wait(scene);
+            std::thread::sleep(Duration::from_millis(1000));
+            *operator_gw = scene.gateway_named(config, "gatewayd-operator-site-2");
+        });
+    check_held_then_resumed("robot", &robot_rx, 12_000);
+    check_held_then_resumed("operator", &operator_rx, 12_000);
+}

@@ -1,0 +1,189 @@
+//! Two sites on this machine joined over Zenoh on loopback: at each site a
+//! gateway and its peer on iceoryx2 (the robot's site, the operator's site),
+//! each direction predicted at its receiving edge. Under the peers' 30 %
+//! bursty loss every sequence reaches the other site's peer exactly once,
+//! real or predicted, over TCP and over UDP, with the operator's clock
+//! seconds away from the robot's.
+
+mod harness;
+
+use harness::Scene;
+use harness::sites::{free_port, recorded, site_configs, site_stats, spawn_peer};
+use harness::stream::{SAMPLES, check_stream, impaired_args};
+
+fn two_sites(name: &str, proto: &str, wait: &str) {
+    let scene = Scene::new(&format!("two-sites-{name}"));
+    let endpoint = format!("{proto}/127.0.0.1:{}", free_port(proto));
+    let [robot_site, operator_site] = site_configs(&scene, wait, &endpoint, &endpoint, "");
+    let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
+    let mut operator_gw = scene.gateway_named(&operator_site, "gatewayd-operator-site");
+    // The operator's clock is 4 s ahead of the robot's host; the robot's
+    // 3 s behind the operator's host. Deadlines come from arrivals alone.
+    let mut rb = recorded(&scene, "robot", impaired_args("12"));
+    rb.push("--clock-offset-ms=-3000".into());
+    let mut op = recorded(&scene, "operator", impaired_args("11"));
+    op.push("--clock-offset-ms=4000".into());
+    let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
+    let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
+    robot.wait_success(&scene);
+    operator.wait_success(&scene);
+    for gw in [&mut robot_gw, &mut operator_gw] {
+        gw.signal(libc::SIGTERM);
+        gw.wait_success(&scene);
+    }
+
+    // The robot received the operator's stream, and vice versa.
+    check_stream(
+        &scene.dir.join("robot_rx.npy"),
+        &scene.dir.join("operator_tx.npy"),
+    );
+    check_stream(
+        &scene.dir.join("operator_rx.npy"),
+        &scene.dir.join("robot_tx.npy"),
+    );
+    // Each site relayed its own side and predicted the other's.
+    for (site, relayed_index) in [("robot-site", 1), ("operator-site", 0)] {
+        let stats = site_stats(&scene, site);
+        let link = stats.gateway.link;
+        assert!(link.relayed > 1500, "{site}: relayed {link:?}");
+        assert!(link.received > 1500, "{site}: received {link:?}");
+        assert_eq!(link.rejected, 0, "{site}: {link:?}");
+        assert_eq!(link.relay_errors, 0, "{site}: {link:?}");
+        // Every sequence of the other side was published here, real or
+        // substituted (the peers' loss and jitter make half of them late).
+        let served = &stats.directions[1 - relayed_index].counters;
+        assert!(served.forwarded > 500, "{site}: {served:?}");
+        assert!(served.substituted > 300, "{site}: {served:?}");
+        assert!(
+            served.forwarded + served.substituted >= SAMPLES,
+            "{site}: {served:?}"
+        );
+        assert_eq!(served.received, link.received, "{site}: {served:?}");
+        let relayed = &stats.directions[relayed_index];
+        assert_eq!(relayed.counters.forwarded, 0, "{site}: {relayed:?}");
+    }
+}
+
+#[test]
+fn every_sequence_arrives_exactly_once_across_two_sites_over_tcp() {
+    two_sites("tcp", "tcp", "event");
+}
+
+#[test]
+fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_spinning() {
+    two_sites("udp", "udp", "spin");
+}
+
+/// A CA and one certificate per site, each for `localhost` and 127.0.0.1,
+/// usable as server and client (the link is mutually authenticated).
+fn certificates(dir: &std::path::Path) {
+    use rcgen::{
+        BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer,
+        KeyPair, KeyUsagePurpose,
+    };
+    let ca_key = KeyPair::generate().expect("ca key");
+    let mut ca = CertificateParams::new(Vec::<String>::new()).expect("ca params");
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca.distinguished_name
+        .push(DnType::CommonName, "tactile test CA");
+    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
+    let ca_cert = ca.self_signed(&ca_key).expect("ca cert");
+    std::fs::create_dir_all(dir).expect("certificate dir");
+    std::fs::write(dir.join("ca.pem"), ca_cert.pem()).expect("write");
+    let issuer = Issuer::from_params(&ca, &ca_key);
+    for site in ["robot-site", "operator-site"] {
+        let key = KeyPair::generate().expect("key");
+        let mut params =
+            CertificateParams::new(vec!["localhost".to_owned(), "127.0.0.1".to_owned()])
+                .expect("params");
+        params.distinguished_name.push(DnType::CommonName, site);
+        params.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+        params.extended_key_usages = vec![
+            ExtendedKeyUsagePurpose::ServerAuth,
+            ExtendedKeyUsagePurpose::ClientAuth,
+        ];
+        let cert = params.signed_by(&key, &issuer).expect("sign");
+        std::fs::write(dir.join(format!("{site}.pem")), cert.pem()).expect("write");
+        std::fs::write(dir.join(format!("{site}.key")), key.serialize_pem()).expect("write");
+    }
+}
+
+/// Mutual TLS on loopback with certificates made here: the same
+/// exactly-once streams.
+#[test]
+fn every_sequence_arrives_exactly_once_across_two_sites_over_mutual_tls() {
+    let scene = Scene::new("two-sites-tls");
+    certificates(&scene.dir);
+    let endpoint = format!("tls/localhost:{}", free_port("tcp"));
+    // `site_configs` writes both sites; each then names its own certificate.
+    let [robot_site, operator_site] = tls_sites(&scene, &endpoint, ["", ""]);
+    let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
+    let mut operator_gw = scene.gateway_named(&operator_site, "gatewayd-operator-site");
+    let rb = recorded(&scene, "robot", impaired_args("12"));
+    let op = recorded(&scene, "operator", impaired_args("11"));
+    let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
+    let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
+    robot.wait_success(&scene);
+    operator.wait_success(&scene);
+    for gw in [&mut robot_gw, &mut operator_gw] {
+        gw.signal(libc::SIGTERM);
+        gw.wait_success(&scene);
+    }
+    check_stream(
+        &scene.dir.join("robot_rx.npy"),
+        &scene.dir.join("operator_tx.npy"),
+    );
+    check_stream(
+        &scene.dir.join("operator_rx.npy"),
+        &scene.dir.join("robot_tx.npy"),
+    );
+}
+
+/// Both sites' configs on `endpoint`, each naming its own certificate
+/// under the scene's directory joined with `dirs` (robot, operator).
+fn tls_sites(scene: &Scene, endpoint: &str, dirs: [&str; 2]) -> [std::path::PathBuf; 2] {
+    let sites = site_configs(scene, "event", endpoint, endpoint, "");
+    for ((path, site), dir) in sites.iter().zip(["robot-site", "operator-site"]).zip(dirs) {
+        let mut text = std::fs::read_to_string(path).expect("read");
+        let at = |f: &str| format!("{dir}{}{f}", if dir.is_empty() { "" } else { "/" });
+        text.push_str(&format!(
+            "\n[link.tls]\nroot-ca = \"{}\"\ncertificate = \"{}\"\nprivate-key = \"{}\"\n",
+            at("ca.pem"),
+            at(&format!("{site}.pem")),
+            at(&format!("{site}.key")),
+        ));
+        std::fs::write(path, text).expect("write");
+    }
+    sites
+}
+
+/// An operator's site whose certificates another CA signed never joins:
+/// nothing of its stream reaches the robot, which gets no real operator
+/// sample at all.
+#[test]
+fn a_site_certified_by_another_ca_is_never_let_in() {
+    let scene = Scene::new("two-sites-tls-rogue");
+    certificates(&scene.dir);
+    certificates(&scene.dir.join("rogue"));
+    let endpoint = format!("tls/localhost:{}", free_port("tcp"));
+    let [robot_site, operator_site] = tls_sites(&scene, &endpoint, ["", "rogue"]);
+    let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
+    let mut operator_gw = scene.gateway_named(&operator_site, "gatewayd-operator-site");
+    let args = |side| recorded(&scene, side, vec!["--samples".into(), "3000".into()]);
+    let mut robot = spawn_peer(&scene, &robot_site, "robot", &args("robot"));
+    let mut operator = spawn_peer(&scene, &operator_site, "operator", &args("operator"));
+    robot.wait_success(&scene);
+    operator.wait_success(&scene);
+    for gw in [&mut robot_gw, &mut operator_gw] {
+        gw.signal(libc::SIGTERM);
+        gw.wait_success(&scene);
+    }
+    let link = site_stats(&scene, "robot-site").gateway.link;
+    assert_eq!((link.received, link.rejected), (0, 0), "{link:?}");
+    let rows = harness::read_rows(&scene.dir.join("robot_rx.npy"));
+    assert!(
+        rows.is_empty(),
+        "{} operator samples reached the robot",
+        rows.len()
+    );
+}
