@@ -140,6 +140,18 @@ log-interval-s = 1
         )
     }
 
+    /// `program args` run inside network namespace `netns` (as root), logging
+    /// to `<what>.log`.
+    pub fn in_netns(&self, netns: &str, what: &str, program: &str, args: &[&str]) -> Proc {
+        Proc::spawn(
+            what,
+            Command::new("ip")
+                .args(["netns", "exec", netns, program])
+                .args(args),
+            &self.dir.join(format!("{what}.log")),
+        )
+    }
+
     /// A gateway with extra arguments and environment variables.
     pub fn gateway_with(&self, config: &Path, args: &[&str], env: &[(&str, &Path)]) -> Proc {
         let mut cmd = Command::new(GATEWAYD);
