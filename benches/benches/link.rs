@@ -21,6 +21,8 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group};
 use hdrhistogram::Histogram;
+use tactile_gatewayd::{LinkConfig, LinkMode};
+use tactile_signal::Side;
 use zenoh::Wait;
 
 /// The environment variable that turns this binary into the echo process.
@@ -58,17 +60,20 @@ fn take(rx: &Receiver<Vec<u8>>, wait: Receive) -> Vec<u8> {
     }
 }
 
+/// A session with the gateway's own settings (`LinkConfig::zenoh_config`).
 fn zenoh_session(listen: &[String], connect: &[String]) -> zenoh::Session {
-    let mut c = zenoh::Config::default();
-    let list = |v: &[String]| serde_json::to_string(v).expect("json");
-    c.insert_json5("mode", r#""peer""#).expect("mode");
-    c.insert_json5("listen/endpoints", &list(listen))
-        .expect("listen");
-    c.insert_json5("connect/endpoints", &list(connect))
-        .expect("connect");
-    c.insert_json5("scouting/multicast/enabled", "false")
-        .expect("scouting");
-    zenoh::open(c).wait().expect("zenoh session")
+    let link = LinkConfig {
+        remote: Side::Operator,
+        mode: LinkMode::Peer,
+        listen: listen.to_vec(),
+        connect: connect.to_vec(),
+        operator_key: "bench/ping".into(),
+        robot_key: "bench/pong".into(),
+        queue_capacity: 1024,
+        tls: None,
+    };
+    let config = link.zenoh_config().expect("zenoh config");
+    zenoh::open(config).wait().expect("zenoh session")
 }
 
 /// A publisher on `put` and a queue fed by a subscriber on `sub`, as the

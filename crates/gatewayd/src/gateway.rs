@@ -567,8 +567,14 @@ impl State {
             let snapshot = self.publish_stats(ports, now)?;
             if now >= house.next_log_ns {
                 house.next_log_ns = now + house.log_ns;
-                for d in &snapshot.directions {
-                    tracing::info!("{}", d.summary_line());
+                // A relayed direction is the other site's to report.
+                for (i, d) in snapshot.directions.iter().enumerate() {
+                    if ports.output(i).is_some() {
+                        tracing::info!("{}", d.summary_line());
+                    }
+                }
+                if ports.has_link() {
+                    tracing::info!("{}", snapshot.gateway.link.summary_line());
                 }
             }
             on_stats(&snapshot);

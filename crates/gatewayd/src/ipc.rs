@@ -152,7 +152,7 @@ pub fn stats_service(
 #[derive(Debug)]
 pub struct SampleSender {
     name: String,
-    max_publishers: usize,
+    service: PubSubFactory<ipc::Service, Sample, ()>,
     publisher: Publisher<ipc::Service, Sample, ()>,
     notifier: Notifier<ipc::Service>,
 }
@@ -166,7 +166,8 @@ impl SampleSender {
         buffer: usize,
         max_publishers: usize,
     ) -> Result<SampleSender, IpcError> {
-        let publisher = sample_service(node, name, buffer, max_publishers)?
+        let service = sample_service(node, name, buffer, max_publishers)?;
+        let publisher = service
             .publisher_builder()
             .max_loaned_samples(4)
             .backpressure_strategy(BackpressureStrategy::DiscardData)
@@ -178,7 +179,7 @@ impl SampleSender {
             .map_err(|e| service_error(name, e))?;
         Ok(SampleSender {
             name: name.to_owned(),
-            max_publishers,
+            service,
             publisher,
             notifier,
         })
@@ -199,11 +200,10 @@ impl SampleSender {
         Ok(())
     }
 
-    /// Subscribers currently connected.
-    pub fn subscribers(&self, node: &Node<ipc::Service>, buffer: usize) -> usize {
-        sample_service(node, &self.name, buffer, self.max_publishers)
-            .map(|s| s.dynamic_config().number_of_subscribers())
-            .unwrap_or(0)
+    /// Subscribers currently connected (a read of the service's shared
+    /// dynamic state: cheap enough for the forwarding loop's housekeeping).
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
     }
 
     /// The service name.
@@ -217,7 +217,7 @@ impl SampleSender {
 #[derive(Debug)]
 pub struct SampleReceiver {
     name: String,
-    max_publishers: usize,
+    service: PubSubFactory<ipc::Service, Sample, ()>,
     subscriber: Subscriber<ipc::Service, Sample, ()>,
     listener: Listener<ipc::Service>,
 }
@@ -230,7 +230,8 @@ impl SampleReceiver {
         buffer: usize,
         max_publishers: usize,
     ) -> Result<SampleReceiver, IpcError> {
-        let subscriber = sample_service(node, name, buffer, max_publishers)?
+        let service = sample_service(node, name, buffer, max_publishers)?;
+        let subscriber = service
             .subscriber_builder()
             .buffer_size(buffer)
             .create()
@@ -241,7 +242,7 @@ impl SampleReceiver {
             .map_err(|e| service_error(name, e))?;
         Ok(SampleReceiver {
             name: name.to_owned(),
-            max_publishers,
+            service,
             subscriber,
             listener,
         })
@@ -276,10 +277,8 @@ impl SampleReceiver {
     }
 
     /// Publishers currently connected.
-    pub fn publishers(&self, node: &Node<ipc::Service>, buffer: usize) -> usize {
-        sample_service(node, &self.name, buffer, self.max_publishers)
-            .map(|s| s.dynamic_config().number_of_publishers())
-            .unwrap_or(0)
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
     }
 
     /// The service name.

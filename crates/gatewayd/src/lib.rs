@@ -80,7 +80,10 @@
 //! # }
 //! ```
 //!
-//! The binary `gatewayd` wires two directions to iceoryx2 ([`Gateway`]),
+//! The binary `gatewayd` wires two directions to iceoryx2 ([`Gateway`]) or,
+//! when the operator and the robot are at two sites, one direction's input
+//! and the other's output to the other site's gateway over Zenoh ([`Link`]:
+//! each direction is predicted at its receiving edge),
 //! records every session to MCAP ([`SessionRecorder`]), publishes its
 //! counters ([`DirectionCounters`]) and latencies on an iceoryx2 service and
 //! as Prometheus text ([`StatsSnapshot`]); the binary

@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use clap::Parser;
 use tactile_gatewayd::{Config, Control, ExitReason, Gateway, StatsSnapshot, Summary, describe};
+use tactile_signal::Side;
 
 /// The tactile edge gateway: forwards operator commands and robot force
 /// feedback over iceoryx2, substituting predictions for late or lost samples.
@@ -146,7 +147,7 @@ fn run(cli: &Cli, config: &Config) -> Result<()> {
         let reason = gateway.run(&control, &mut |_| {})?;
         gateway.finish(reason)?
     };
-    print_summary(&summary);
+    print_summary(config, &summary);
     Ok(())
 }
 
@@ -247,7 +248,7 @@ fn run_demo(
     let limit = duration + Duration::from_secs(if config.link.is_some() { 122 } else { 12 });
     let mut peers_done = false;
     let mut on_stats = |s: &StatsSnapshot| {
-        print_live(s);
+        print_live(config, s);
         if !peers_done
             && peers
                 .0
@@ -276,21 +277,35 @@ fn run_demo(
     // The summary must be written even when a peer failed.
     let summary = gateway.finish(reason)?;
     if !failures.is_empty() {
-        print_summary(&summary);
+        print_summary(config, &summary);
         anyhow::bail!("{}", failures.join("; "));
     }
     Ok(summary)
 }
 
-fn print_live(s: &StatsSnapshot) {
-    for d in &s.directions {
+/// Whether this site reports a direction: not one it relays to the other
+/// site, which predicts it and reports it there.
+fn reported(config: &Config, d: &tactile_gatewayd::DirectionStats) -> bool {
+    [Side::Operator, Side::Robot]
+        .into_iter()
+        .find(|side| side.name() == d.side)
+        .is_none_or(|side| !config.relayed_over_link(side))
+}
+
+fn print_live(config: &Config, s: &StatsSnapshot) {
+    for d in s.directions.iter().filter(|d| reported(config, d)) {
         println!("[{:6.1} s] {}", s.uptime_ns as f64 / 1e9, d.summary_line());
     }
 }
 
-fn print_summary(summary: &Summary) {
+fn print_summary(config: &Config, summary: &Summary) {
     println!("gatewayd stopped ({:?})", summary.reason);
-    for d in &summary.stats.directions {
+    for d in summary
+        .stats
+        .directions
+        .iter()
+        .filter(|d| reported(config, d))
+    {
         println!("  {}", d.summary_line());
         for c in &d.channels {
             if let (Some(acc), Some(rmse), Some(hold)) = (c.acc_range, c.rmse, c.hold_rmse) {
@@ -304,6 +319,10 @@ fn print_summary(summary: &Summary) {
                 );
             }
         }
+    }
+    let link = &summary.stats.gateway.link;
+    if *link != tactile_gatewayd::LinkCounters::default() {
+        println!("  {}", link.summary_line());
     }
     for r in &summary.recordings {
         println!("  recording: {}", r.display());

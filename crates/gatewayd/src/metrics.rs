@@ -162,6 +162,25 @@ impl GatewayCounters {
     }
 }
 
+impl LinkCounters {
+    /// One log line.
+    pub fn summary_line(&self) -> String {
+        format!(
+            "link: received {} rejected {} dropped {} | relayed {} (refused {}) | the other site consumes it: {}",
+            self.received,
+            self.rejected,
+            self.dropped,
+            self.relayed,
+            self.relay_errors,
+            if self.remote_consumer == 1 {
+                "yes"
+            } else {
+                "no"
+            }
+        )
+    }
+}
+
 /// The message of the iceoryx2 stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]

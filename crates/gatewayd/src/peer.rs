@@ -284,8 +284,8 @@ pub fn run_peer(opts: &PeerOptions) -> Result<PeerReport, PeerError> {
         )
         .map(|r| r.name().to_owned())?;
         loop {
-            let gateway_in = tx.subscribers(&node, buffer) >= 1;
-            let gateway_out = rx.publishers(&node, buffer) >= 1;
+            let gateway_in = tx.subscribers() >= 1;
+            let gateway_out = rx.publishers() >= 1;
             // Our own output stream needs the other peer (plus the probe above).
             let other = crate::ipc::sample_service(&node, &own_out, buffer, outputs)
                 .map(|s| iceoryx2::prelude::PortFactory::dynamic_config(&s).number_of_subscribers())

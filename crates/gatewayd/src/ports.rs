@@ -132,7 +132,7 @@ impl Ports {
         let remote = link.remote();
         let served = usize::from(remote == Side::Robot);
         if let Some(tx) = &self.outputs[served] {
-            link.set_local_consumer(tx.subscribers(node, self.buffer) >= 1);
+            link.set_local_consumer(tx.subscribers() >= 1);
         }
         let Some(name) = &self.relayed_output else {
             return;
@@ -158,6 +158,11 @@ impl Ports {
             }
             _ => {}
         }
+    }
+
+    /// Whether this site has a link to another.
+    pub(crate) fn has_link(&self) -> bool {
+        self.link.is_some()
     }
 
     /// What crossed the link (all 0 without one).
