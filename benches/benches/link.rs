@@ -183,7 +183,7 @@ impl UdpPath {
         socket.set_nonblocking(wait == Receive::Spin).expect("mode");
         socket.connect(("127.0.0.1", theirs)).expect("connect");
         let echo = spawn_echo(&format!("udp:{}:{theirs}:{own}", wait.name()));
-        let mut path = UdpPath {
+        let path = UdpPath {
             socket,
             wait,
             _echo: echo,
