@@ -5,7 +5,7 @@
 mod harness;
 
 use harness::Scene;
-use harness::stream::{check_stream, impaired_args};
+use harness::stream::{check_both_ways, impaired_args};
 
 fn exactly_once(name: &str, wait: &str, overrides: &[(&str, &str)]) {
     let scene = Scene::new(&format!("exactly-once-{name}"));
@@ -26,20 +26,9 @@ fn exactly_once(name: &str, wait: &str, overrides: &[(&str, &str)]) {
     let rb_refs: Vec<&str> = rb_args.iter().map(String::as_str).collect();
     let mut robot = scene.peer(&config, "robot", &rb_refs);
     let mut operator = scene.peer(&config, "operator", &op_refs);
-    robot.wait_success(&scene);
-    operator.wait_success(&scene);
-    gw.signal(libc::SIGTERM);
-    gw.wait_success(&scene);
+    scene.finish(&mut [&mut robot, &mut operator], &mut [&mut gw]);
 
-    // The robot received the operator's stream, and vice versa.
-    check_stream(
-        &scene.dir.join("robot_rx.npy"),
-        &scene.dir.join("operator_tx.npy"),
-    );
-    check_stream(
-        &scene.dir.join("operator_rx.npy"),
-        &scene.dir.join("robot_tx.npy"),
-    );
+    check_both_ways(&scene.dir);
 }
 
 #[test]

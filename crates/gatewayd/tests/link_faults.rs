@@ -248,12 +248,10 @@ fn cut_and_restore(
     robot_gw.wait_for_log(&scene, "stream started");
     std::thread::sleep(Duration::from_millis(2000));
     fault(&scene, &hole, &mut operator_gw, &operator_site);
-    robot.wait_success(&scene);
-    operator.wait_success(&scene);
-    for gw in [&mut robot_gw, &mut operator_gw] {
-        gw.signal(libc::SIGTERM);
-        gw.wait_success(&scene);
-    }
+    scene.finish(
+        &mut [&mut robot, &mut operator],
+        &mut [&mut robot_gw, &mut operator_gw],
+    );
     let robot_rx = read_rows(&scene.dir.join("robot_rx.npy"));
     let operator_rx = read_rows(&scene.dir.join("operator_rx.npy"));
     let stats = site_stats(&scene, "robot-site");

@@ -9,7 +9,7 @@ mod harness;
 use std::process::Command;
 
 use harness::sites::{free_port, recorded, site_configs, site_stats};
-use harness::stream::{check_stream, impaired_args};
+use harness::stream::{check_both_ways, impaired_args};
 use harness::{GATEWAYD, PEER, Scene};
 
 /// Two namespaces and the veth pair between them, removed on drop.
@@ -130,21 +130,10 @@ fn every_sequence_arrives_exactly_once_across_a_veth_pair_between_namespaces() {
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
         peers.push(scene.in_netns(namespace, side, PEER, &refs));
     }
-    for p in &mut peers {
-        p.wait_success(&scene);
-    }
-    for gw in &mut gateways {
-        gw.signal(libc::SIGTERM);
-        gw.wait_success(&scene);
-    }
-    check_stream(
-        &scene.dir.join("robot_rx.npy"),
-        &scene.dir.join("operator_tx.npy"),
-    );
-    check_stream(
-        &scene.dir.join("operator_rx.npy"),
-        &scene.dir.join("robot_tx.npy"),
-    );
+    let [g0, g1] = &mut gateways;
+    let mut peer_refs: Vec<&mut harness::Proc> = peers.iter_mut().collect();
+    scene.finish(&mut peer_refs, &mut [g0, g1]);
+    check_both_ways(&scene.dir);
     for site in ["robot-site", "operator-site"] {
         let link = site_stats(&scene, site).gateway.link;
         assert!(

@@ -9,7 +9,7 @@ mod harness;
 
 use harness::Scene;
 use harness::sites::{free_port, recorded, site_configs, site_stats, spawn_peer};
-use harness::stream::{SAMPLES, check_stream, impaired_args};
+use harness::stream::{SAMPLES, check_both_ways, impaired_args};
 
 fn two_sites(name: &str, proto: &str, wait: &str) {
     let scene = Scene::new(&format!("two-sites-{name}"));
@@ -25,22 +25,12 @@ fn two_sites(name: &str, proto: &str, wait: &str) {
     op.push("--clock-offset-ms=4000".into());
     let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
     let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
-    robot.wait_success(&scene);
-    operator.wait_success(&scene);
-    for gw in [&mut robot_gw, &mut operator_gw] {
-        gw.signal(libc::SIGTERM);
-        gw.wait_success(&scene);
-    }
+    scene.finish(
+        &mut [&mut robot, &mut operator],
+        &mut [&mut robot_gw, &mut operator_gw],
+    );
 
-    // The robot received the operator's stream, and vice versa.
-    check_stream(
-        &scene.dir.join("robot_rx.npy"),
-        &scene.dir.join("operator_tx.npy"),
-    );
-    check_stream(
-        &scene.dir.join("operator_rx.npy"),
-        &scene.dir.join("robot_tx.npy"),
-    );
+    check_both_ways(&scene.dir);
     // Each site relayed its own side and predicted the other's.
     for (site, relayed_index) in [("robot-site", 1), ("operator-site", 0)] {
         let stats = site_stats(&scene, site);
@@ -123,20 +113,11 @@ fn every_sequence_arrives_exactly_once_across_two_sites_over_mutual_tls() {
     let op = recorded(&scene, "operator", impaired_args("11"));
     let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
     let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
-    robot.wait_success(&scene);
-    operator.wait_success(&scene);
-    for gw in [&mut robot_gw, &mut operator_gw] {
-        gw.signal(libc::SIGTERM);
-        gw.wait_success(&scene);
-    }
-    check_stream(
-        &scene.dir.join("robot_rx.npy"),
-        &scene.dir.join("operator_tx.npy"),
+    scene.finish(
+        &mut [&mut robot, &mut operator],
+        &mut [&mut robot_gw, &mut operator_gw],
     );
-    check_stream(
-        &scene.dir.join("operator_rx.npy"),
-        &scene.dir.join("robot_tx.npy"),
-    );
+    check_both_ways(&scene.dir);
 }
 
 /// Both sites' configs on `endpoint`, each naming its own certificate
@@ -172,12 +153,10 @@ fn a_site_certified_by_another_ca_is_never_let_in() {
     let args = |side| recorded(&scene, side, vec!["--samples".into(), "3000".into()]);
     let mut robot = spawn_peer(&scene, &robot_site, "robot", &args("robot"));
     let mut operator = spawn_peer(&scene, &operator_site, "operator", &args("operator"));
-    robot.wait_success(&scene);
-    operator.wait_success(&scene);
-    for gw in [&mut robot_gw, &mut operator_gw] {
-        gw.signal(libc::SIGTERM);
-        gw.wait_success(&scene);
-    }
+    scene.finish(
+        &mut [&mut robot, &mut operator],
+        &mut [&mut robot_gw, &mut operator_gw],
+    );
     let link = site_stats(&scene, "robot-site").gateway.link;
     assert_eq!((link.received, link.rejected), (0, 0), "{link:?}");
     let rows = harness::read_rows(&scene.dir.join("robot_rx.npy"));

@@ -179,6 +179,18 @@ log-interval-s = 1
         )
     }
 
+    /// Waits for every peer to finish successfully, then stops every
+    /// gateway with SIGTERM and waits for a clean exit.
+    pub fn finish(&self, peers: &mut [&mut Proc], gateways: &mut [&mut Proc]) {
+        for p in peers {
+            p.wait_success(self);
+        }
+        for gw in gateways {
+            gw.signal(libc::SIGTERM);
+            gw.wait_success(self);
+        }
+    }
+
     pub fn remaining(&self) -> Duration {
         WATCHDOG.saturating_sub(self.started.elapsed())
     }

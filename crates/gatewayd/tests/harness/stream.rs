@@ -100,3 +100,10 @@ pub fn impaired_args(seed: &str) -> Vec<String> {
     .map(str::to_owned)
     .to_vec()
 }
+
+/// The robot received the operator's stream, and the operator the robot's
+/// (the peers' records in `dir`).
+pub fn check_both_ways(dir: &std::path::Path) {
+    check_stream(&dir.join("robot_rx.npy"), &dir.join("operator_tx.npy"));
+    check_stream(&dir.join("operator_rx.npy"), &dir.join("robot_tx.npy"));
+}
