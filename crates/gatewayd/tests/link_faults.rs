@@ -8,12 +8,13 @@ mod harness;
 
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use harness::sites::{free_port, recorded, site_configs, site_stats, spawn_peer};
-use harness::{REAL, Row, Scene, read_rows};
+use harness::{Proc, REAL, Row, Scene, read_rows};
 use tactile_signal::{SAMPLE_TYPE_NAME, Sample, Side};
 use zenoh::Wait;
 
@@ -221,52 +222,50 @@ impl Blackhole {
     }
 }
 
-/// The two sites through the blackhole: the operator's peer sends for
-/// `samples` ms, the robot's too. Returns the scene and both received records.
+/// The two sites through the blackhole, each peer sending 12 s: `fault`
+/// strikes 2 s in, given both gateways and their configs (robot's site
+/// first). Returns what each peer received and the robot site's last stats.
 fn cut_and_restore(
     name: &str,
-    fault: impl FnOnce(&Scene, &Blackhole, &mut harness::Proc, &std::path::Path),
-) -> (Vec<Row>, Vec<Row>) {
+    fault: impl FnOnce(&Scene, &Blackhole, &mut [Proc; 2], &[PathBuf; 2]),
+) -> (Vec<Row>, Vec<Row>, tactile_gatewayd::StatsSnapshot) {
     let scene = Scene::new(name);
     let listen_port = free_port("tcp");
     let hole = Blackhole::new(listen_port);
-    let [robot_site, operator_site] = site_configs(
+    let configs = site_configs(
         &scene,
         "event",
         &format!("tcp/127.0.0.1:{listen_port}"),
         &format!("tcp/127.0.0.1:{}", hole.port),
         "",
     );
-    let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
-    let mut operator_gw = scene.gateway_named(&operator_site, "gatewayd-operator-site");
-    let samples = 12_000;
-    let rb = recorded(&scene, "robot", clean_args(samples, true));
-    let op = recorded(&scene, "operator", clean_args(samples, true));
-    let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
-    let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
+    let mut gateways = [
+        scene.gateway_named(&configs[0], "gatewayd-robot-site"),
+        scene.gateway_named(&configs[1], "gatewayd-operator-site"),
+    ];
+    let rb = recorded(&scene, "robot", clean_args(SAMPLES, true));
+    let op = recorded(&scene, "operator", clean_args(SAMPLES, true));
+    let mut robot = spawn_peer(&scene, &configs[0], "robot", &rb);
+    let mut operator = spawn_peer(&scene, &configs[1], "operator", &op);
     // Both peers are sending once the robot's gateway logs the stream.
-    robot_gw.wait_for_log(&scene, "stream started");
+    gateways[0].wait_for_log(&scene, "stream started");
     std::thread::sleep(Duration::from_millis(2000));
-    fault(&scene, &hole, &mut operator_gw, &operator_site);
-    scene.finish(
-        &mut [&mut robot, &mut operator],
-        &mut [&mut robot_gw, &mut operator_gw],
-    );
-    let robot_rx = read_rows(&scene.dir.join("robot_rx.npy"));
-    let operator_rx = read_rows(&scene.dir.join("operator_rx.npy"));
-    let stats = site_stats(&scene, "robot-site");
-    // The robot's site held the operator's stream through the fault.
-    assert!(
-        stats.directions[0].counters.held > 0,
-        "{:?}",
-        stats.directions[0]
-    );
-    (robot_rx, operator_rx)
+    fault(&scene, &hole, &mut gateways, &configs);
+    let [g0, g1] = &mut gateways;
+    scene.finish(&mut [&mut robot, &mut operator], &mut [g0, g1]);
+    (
+        read_rows(&scene.dir.join("robot_rx.npy")),
+        read_rows(&scene.dir.join("operator_rx.npy")),
+        site_stats(&scene, "robot-site"),
+    )
 }
+
+/// Samples each peer sends in the fault scenes (12 s).
+const SAMPLES: u64 = 12_000;
 
 /// The stream was held (the safe state) at the fault, and real samples came
 /// back after it, well before the end.
-fn check_held_then_resumed(what: &str, rows: &[Row], samples: u64) {
+fn check_held_then_resumed(what: &str, rows: &[Row]) {
     check_safe_and_ordered(what, rows);
     let held = rows
         .iter()
@@ -277,8 +276,8 @@ fn check_held_then_resumed(what: &str, rows: &[Row], samples: u64) {
         .find(|r| r.flags & REAL != 0 && r.flags & HELD == 0)
         .unwrap_or_else(|| panic!("{what}: no real sample after the hold"));
     assert!(
-        resumed.sequence < samples - 2000,
-        "{what}: resumed only at {} of {samples}",
+        resumed.sequence < SAMPLES - 2000,
+        "{what}: resumed only at {} of {SAMPLES}",
         resumed.sequence
     );
     let after = rows
@@ -288,28 +287,75 @@ fn check_held_then_resumed(what: &str, rows: &[Row], samples: u64) {
     assert!(after > 1000, "{what}: {after} real samples after resuming");
 }
 
+/// For the peer of a killed gateway: nothing while it was down (no
+/// gateway, no output), then real samples from the restarted one.
+fn check_gap_then_resumed(what: &str, rows: &[Row]) {
+    check_safe_and_ordered(what, rows);
+    let (at, gap) = rows
+        .windows(2)
+        .enumerate()
+        .map(|(i, w)| (i + 1, w[1].sequence - w[0].sequence))
+        .max_by_key(|&(_, gap)| gap)
+        .unwrap_or_else(|| panic!("{what}: nothing received"));
+    assert!(
+        gap >= 500,
+        "{what}: no outage in the stream (largest gap {gap})"
+    );
+    let after = rows[at..].iter().filter(|r| r.flags & REAL != 0).count();
+    assert!(
+        after > 1000,
+        "{what}: {after} real samples after the restart"
+    );
+}
+
+/// The robot's site held the operator's stream through the fault.
+fn check_robot_site_held(stats: &tactile_gatewayd::StatsSnapshot) {
+    let operator = &stats.directions[0];
+    assert!(operator.counters.held > 0, "{operator:?}");
+}
+
 #[test]
 fn a_cut_link_holds_the_stream_and_it_resumes_when_the_link_returns() {
-    let (robot_rx, operator_rx) = cut_and_restore("link-cut", |_, hole, _, _| {
+    let (robot_rx, operator_rx, stats) = cut_and_restore("link-cut", |_, hole, _, _| {
         // Longer than the 3 s lease: both sessions drop the link, then
         // reconnect through the proxy once it forwards again.
         hole.set_cut(true);
         std::thread::sleep(Duration::from_millis(4500));
         hole.set_cut(false);
     });
-    check_held_then_resumed("robot", &robot_rx, 12_000);
-    check_held_then_resumed("operator", &operator_rx, 12_000);
+    check_held_then_resumed("robot", &robot_rx);
+    check_held_then_resumed("operator", &operator_rx);
+    check_robot_site_held(&stats);
+}
+
+/// Kills one site's gateway (SIGKILL: no clean shutdown, stale shared
+/// memory) and starts it again a second later.
+fn restart(scene: &Scene, gateways: &mut [Proc; 2], configs: &[PathBuf; 2], site: usize) {
+    gateways[site].signal(libc::SIGKILL);
+    let _ = gateways[site].wait(scene);
+    std::thread::sleep(Duration::from_millis(1000));
+    let name = ["gatewayd-robot-site-2", "gatewayd-operator-site-2"][site];
+    gateways[site] = scene.gateway_named(&configs[site], name);
 }
 
 #[test]
-fn the_other_sites_gateway_killed_and_restarted_is_rejoined() {
-    let (robot_rx, operator_rx) =
-        cut_and_restore("link-restart", |scene, _, operator_gw, config| {
-            operator_gw.signal(libc::SIGKILL);
-            let _ = operator_gw.wait(scene);
-            std::thread::sleep(Duration::from_millis(1000));
-            *operator_gw = scene.gateway_named(config, "gatewayd-operator-site-2");
+fn the_operator_sites_gateway_killed_and_restarted_is_rejoined() {
+    let (robot_rx, operator_rx, stats) =
+        cut_and_restore("link-restart-operator", |scene, _, gateways, configs| {
+            restart(scene, gateways, configs, 1)
         });
-    check_held_then_resumed("robot", &robot_rx, 12_000);
-    check_held_then_resumed("operator", &operator_rx, 12_000);
+    check_held_then_resumed("robot", &robot_rx);
+    check_gap_then_resumed("operator", &operator_rx);
+    check_robot_site_held(&stats);
+}
+
+/// The listening site: the operator's site reconnects to the new one.
+#[test]
+fn the_robot_sites_gateway_killed_and_restarted_is_rejoined() {
+    let (robot_rx, operator_rx, _) =
+        cut_and_restore("link-restart-robot", |scene, _, gateways, configs| {
+            restart(scene, gateways, configs, 0)
+        });
+    check_gap_then_resumed("robot", &robot_rx);
+    check_held_then_resumed("operator", &operator_rx);
 }

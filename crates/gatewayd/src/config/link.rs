@@ -12,9 +12,15 @@ use super::raw::{RawLink, RawTls};
 use super::resolve::Resolver;
 use tactile_signal::Side;
 
-/// The protocols compiled in. QUIC is left out: it would bring a second TLS
-/// stack and a UDP congestion controller for a stream of 288-byte samples.
-const PROTOCOLS: [&str; 3] = ["tcp", "udp", "tls"];
+/// The protocols compiled in. `quic` is the encrypted one (TLS 1.3 inside
+/// QUIC, mutually authenticated). Zenoh's `tls` transport is not built: it
+/// reads and writes one rustls connection from two tasks at once through an
+/// `UnsafeCell` (eclipse-zenoh/zenoh#2557, open), which corrupted memory
+/// here within seconds under load (a gateway died of SIGILL in rustls).
+const PROTOCOLS: [&str; 3] = ["tcp", "udp", "quic"];
+
+/// The protocol that encrypts.
+const ENCRYPTED: &str = "quic";
 
 /// Reconnection attempts: a quarter second, then doubling up to a second.
 const RETRY: &str = "{ period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2 }";
@@ -62,7 +68,7 @@ pub struct LinkConfig {
     /// Samples buffered between Zenoh's receiving thread and the forwarding
     /// loop; beyond it arrivals are dropped and counted (a flood).
     pub queue_capacity: usize,
-    /// TLS certificates, where an endpoint is `tls/...`.
+    /// TLS certificates, where an endpoint is `quic/...`.
     pub tls: Option<TlsConfig>,
 }
 
@@ -182,7 +188,7 @@ impl Resolver<'_> {
             (None, true) => {
                 return Err(self.invalid(
                     "link.tls",
-                    "a tls/ endpoint needs [link.tls] with root-ca, certificate and private-key",
+                    "a quic/ endpoint needs [link.tls] with root-ca, certificate and private-key",
                 ));
             }
             (None, false) => None,
@@ -212,8 +218,8 @@ impl Resolver<'_> {
         Ok(Some(link))
     }
 
-    /// Checks one endpoint; returns whether it is TLS. A non-loopback
-    /// endpoint must be TLS unless `link.allow-insecure` says otherwise.
+    /// Checks one endpoint; returns whether it is encrypted. A non-loopback
+    /// endpoint must be encrypted unless `link.allow-insecure` says otherwise.
     fn endpoint(
         &self,
         field: &str,
@@ -224,6 +230,14 @@ impl Resolver<'_> {
         let (proto, rest) = endpoint
             .split_once('/')
             .ok_or_else(|| bad("expected <protocol>/<host>:<port>".into()))?;
+        if proto == "tls" {
+            return Err(bad(
+                "Zenoh's tls/ transport is unsound (eclipse-zenoh/zenoh#2557: concurrent reads \
+                 and writes of one rustls connection corrupt memory); use quic/, which is \
+                 TLS 1.3 too"
+                    .into(),
+            ));
+        }
         if !PROTOCOLS.contains(&proto) {
             return Err(bad(format!(
                 "protocol `{proto}` is not built in (one of {})",
@@ -238,17 +252,17 @@ impl Resolver<'_> {
         if host.is_empty() || port.parse::<u16>().is_err() {
             return Err(bad("expected <host>:<port> with a port in 0..=65535".into()));
         }
-        let tls = proto == "tls";
-        if !tls && !loopback_host(host) && !allow_insecure {
+        let encrypted = proto == ENCRYPTED;
+        if !encrypted && !loopback_host(host) && !allow_insecure {
             return Err(bad(format!(
-                "`{host}` is not a loopback address and `{proto}` is unencrypted: use tls/ \
-                 with [link.tls], or set link.allow-insecure = true"
+                "`{host}` is not a loopback address and `{proto}` is unencrypted: use \
+                 {ENCRYPTED}/ with [link.tls], or set link.allow-insecure = true"
             )));
         }
         endpoint
             .parse::<zenoh::config::EndPoint>()
             .map_err(|e| bad(e.to_string()))?;
-        Ok(tls)
+        Ok(encrypted)
     }
 
     fn tls(&self, t: &RawTls) -> Result<TlsConfig, ConfigError> {

@@ -40,7 +40,7 @@ fn each_bad_link_field_is_refused_by_name() {
         ("remote = \"robot\"\nlisten = []", "link.connect"),
         ("remote = \"robot\"\nmode = \"client\"", "link.connect"),
         (
-            "remote = \"robot\"\nlisten = [\"quic/127.0.0.1:7447\"]",
+            "remote = \"robot\"\nlisten = [\"tls/127.0.0.1:7447\"]",
             "link.listen",
         ),
         (
@@ -68,9 +68,9 @@ fn each_bad_link_field_is_refused_by_name() {
             "remote = \"robot\"\nconnect = [\"tcp/robot.example:7447\"]",
             "link.connect",
         ),
-        // TLS without certificates.
+        // Encryption without certificates.
         (
-            "remote = \"robot\"\nconnect = [\"tls/10.0.0.2:7447\"]",
+            "remote = \"robot\"\nconnect = [\"quic/10.0.0.2:7447\"]",
             "link.tls",
         ),
         (
@@ -123,7 +123,7 @@ fn tls_certificates_resolve_against_the_config_file() {
         std::fs::write(dir.join(f), "x").expect("write");
     }
     let text = with_link(
-        "remote = \"operator\"\nlisten = [\"tls/0.0.0.0:7447\"]\n[link.tls]\nroot-ca = \"ca.pem\"\ncertificate = \"site.pem\"\nprivate-key = \"site.key\"",
+        "remote = \"operator\"\nlisten = [\"quic/0.0.0.0:7447\"]\n[link.tls]\nroot-ca = \"ca.pem\"\ncertificate = \"site.pem\"\nprivate-key = \"site.key\"",
     );
     let c = Config::parse(&text, &dir.join("edge.toml")).expect("valid");
     let tls = c.link.expect("link").tls.expect("tls");
