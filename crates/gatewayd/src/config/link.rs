@@ -34,7 +34,8 @@ pub enum LinkMode {
     Client,
 }
 
-/// Certificates of the mutually authenticated TLS transport.
+/// Certificates of the encrypted link (TLS 1.3 inside QUIC), mutually
+/// authenticated: each site presents its own and checks the other's.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TlsConfig {
     /// The certificate authority both sites' certificates chain to.
