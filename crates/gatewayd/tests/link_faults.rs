@@ -14,6 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use harness::sites::{free_port, recorded, site_configs, site_stats, spawn_peer};
+use harness::stream::check_ordered;
 use harness::{Proc, REAL, Row, Scene, read_rows};
 use tactile_signal::{SAMPLE_TYPE_NAME, Sample, Side};
 use zenoh::Wait;
@@ -25,14 +26,7 @@ const FORCE_LIMIT: f64 = 20.0;
 
 /// Every row finite and inside the force envelope, sequences increasing.
 fn check_safe_and_ordered(what: &str, rows: &[Row]) {
-    for pair in rows.windows(2) {
-        assert!(
-            pair[0].sequence < pair[1].sequence,
-            "{what}: {} then {}",
-            pair[0].sequence,
-            pair[1].sequence
-        );
-    }
+    check_ordered(what, rows);
     for r in rows {
         assert!(r.values[..9].iter().all(|v| v.is_finite()), "{what}: {r:?}");
         assert!(

@@ -11,25 +11,36 @@ use harness::Scene;
 use harness::sites::{free_port, recorded, site_configs, site_stats, spawn_peer};
 use harness::stream::{SAMPLES, check_both_ways, impaired_args};
 
+/// Both sites' gateways and peers (robot's first) under the peers'
+/// impairment, the peers' clocks offset by `offsets_ms`, to the end.
+fn run_sites(scene: &Scene, configs: [&std::path::Path; 2], offsets_ms: [&str; 2]) {
+    let mut robot_gw = scene.gateway_named(configs[0], "gatewayd-robot-site");
+    let mut operator_gw = scene.gateway_named(configs[1], "gatewayd-operator-site");
+    let mut peers = Vec::new();
+    for ((side, seed), (config, offset)) in [("robot", "12"), ("operator", "11")]
+        .into_iter()
+        .zip(configs.into_iter().zip(offsets_ms))
+    {
+        let mut args = recorded(scene, side, impaired_args(seed));
+        args.push(format!("--clock-offset-ms={offset}"));
+        peers.push(spawn_peer(scene, config, side, &args));
+    }
+    let [robot, operator] = &mut peers[..] else {
+        unreachable!("two peers")
+    };
+    scene.finish(
+        &mut [robot, operator],
+        &mut [&mut robot_gw, &mut operator_gw],
+    );
+}
+
 fn two_sites(name: &str, proto: &str, wait: &str) {
     let scene = Scene::new(&format!("two-sites-{name}"));
     let endpoint = format!("{proto}/127.0.0.1:{}", free_port(proto));
     let [robot_site, operator_site] = site_configs(&scene, wait, &endpoint, &endpoint, "");
-    let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
-    let mut operator_gw = scene.gateway_named(&operator_site, "gatewayd-operator-site");
     // The operator's clock is 4 s ahead of the robot's host; the robot's
     // 3 s behind the operator's host. Deadlines come from arrivals alone.
-    let mut rb = recorded(&scene, "robot", impaired_args("12"));
-    rb.push("--clock-offset-ms=-3000".into());
-    let mut op = recorded(&scene, "operator", impaired_args("11"));
-    op.push("--clock-offset-ms=4000".into());
-    let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
-    let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
-    scene.finish(
-        &mut [&mut robot, &mut operator],
-        &mut [&mut robot_gw, &mut operator_gw],
-    );
-
+    run_sites(&scene, [&robot_site, &operator_site], ["-3000", "4000"]);
     check_both_ways(&scene.dir);
     // Each site relayed its own side and predicted the other's.
     for (site, relayed_index) in [("robot-site", 1), ("operator-site", 0)] {
@@ -108,16 +119,7 @@ fn every_sequence_arrives_exactly_once_across_two_sites_over_quic_with_mutual_tl
     let endpoint = format!("quic/localhost:{}", free_port("udp"));
     // `site_configs` writes both sites; each then names its own certificate.
     let [robot_site, operator_site] = tls_sites(&scene, &endpoint, ["", ""]);
-    let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");
-    let mut operator_gw = scene.gateway_named(&operator_site, "gatewayd-operator-site");
-    let rb = recorded(&scene, "robot", impaired_args("12"));
-    let op = recorded(&scene, "operator", impaired_args("11"));
-    let mut robot = spawn_peer(&scene, &robot_site, "robot", &rb);
-    let mut operator = spawn_peer(&scene, &operator_site, "operator", &op);
-    scene.finish(
-        &mut [&mut robot, &mut operator],
-        &mut [&mut robot_gw, &mut operator_gw],
-    );
+    run_sites(&scene, [&robot_site, &operator_site], ["0", "0"]);
     check_both_ways(&scene.dir);
 }
 

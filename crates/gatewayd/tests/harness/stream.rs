@@ -26,14 +26,7 @@ pub fn check_stream(rx: &std::path::Path, sent: &std::path::Path) {
         .collect();
     assert_eq!(truth.len() as u64, SAMPLES);
     let mut seen = BTreeMap::new();
-    for pair in rows.windows(2) {
-        assert!(
-            pair[0].sequence < pair[1].sequence,
-            "out of order or repeated: {} then {}",
-            pair[0].sequence,
-            pair[1].sequence
-        );
-    }
+    check_ordered(&rx.display().to_string(), &rows);
     let mut predicted = 0;
     for r in &rows {
         assert!(
@@ -106,4 +99,16 @@ pub fn impaired_args(seed: &str) -> Vec<String> {
 pub fn check_both_ways(dir: &std::path::Path) {
     check_stream(&dir.join("robot_rx.npy"), &dir.join("operator_tx.npy"));
     check_stream(&dir.join("operator_rx.npy"), &dir.join("robot_tx.npy"));
+}
+
+/// Sequences strictly increasing: none out of order, none twice.
+pub fn check_ordered(what: &str, rows: &[super::Row]) {
+    for pair in rows.windows(2) {
+        assert!(
+            pair[0].sequence < pair[1].sequence,
+            "{what}: out of order or repeated: {} then {}",
+            pair[0].sequence,
+            pair[1].sequence
+        );
+    }
 }
