@@ -327,26 +327,21 @@ fn hop(c: &mut Criterion) {
                 hz.len()
             );
             let mut group = c.benchmark_group(format!("link_hop_{}_{proto}", wait.name()));
-            group.bench_function("raw_udp_round_trip", |b| {
-                b.iter_custom(|iters| {
-                    (0..iters)
-                        .map(|_| {
-                            seq += 1;
-                            Duration::from_nanos(raw.round_trip(seq))
-                        })
-                        .sum()
-                })
-            });
-            group.bench_function("zenoh_round_trip", |b| {
-                b.iter_custom(|iters| {
-                    (0..iters)
-                        .map(|_| {
-                            seq += 1;
-                            Duration::from_nanos(zenoh.round_trip(seq))
-                        })
-                        .sum()
-                })
-            });
+            for (name, path) in [
+                ("raw_udp_round_trip", &mut raw as &mut dyn Path),
+                ("zenoh_round_trip", &mut zenoh),
+            ] {
+                group.bench_function(name, |b| {
+                    b.iter_custom(|iters| {
+                        (0..iters)
+                            .map(|_| {
+                                seq += 1;
+                                Duration::from_nanos(path.round_trip(seq))
+                            })
+                            .sum()
+                    })
+                });
+            }
             group.finish();
         }
     }

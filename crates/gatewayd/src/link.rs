@@ -216,7 +216,7 @@ impl Link {
     /// Sends a local sample to the other site. A refusal is counted, never
     /// waited on: the other site substitutes what does not arrive.
     pub fn relay(&self, sample: &Sample) {
-        match self.relay.put(sample.to_le_bytes().to_vec()).wait() {
+        match self.relay.put(sample.to_le_bytes()).wait() {
             Ok(()) => self.relayed.set(self.relayed.get() + 1),
             Err(e) => {
                 let errors = self.relay_errors.get() + 1;

@@ -4,16 +4,30 @@
 
 use std::sync::mpsc::{Receiver, TryRecvError};
 
-use tactile_predictor::Predictor;
+use tactile_predictor::{DEFAULT_RESIDUAL_WINDOW, Predictor, ZeroOrderHold};
 
-use crate::config::Config;
+use crate::config::{Config, DirectionConfig};
 use crate::direction::{Direction, Replay, SWAP_CATCH_UP};
 use crate::predictors::{ChainError, build};
 use crate::realtime;
 
-/// Both directions' predictors, operator then robot.
+/// Both directions' predictors, operator then robot. A direction relayed
+/// to the other site never predicts here (that site does): it gets the
+/// hold, so that no bundle is loaded and no GP refits for it.
 pub(crate) fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], ChainError> {
-    Ok([build(&config.operator)?, build(&config.robot)?])
+    let side = |direction: &DirectionConfig| -> Result<Box<dyn Predictor>, ChainError> {
+        let schema = &direction.params.schema;
+        if !config.relayed_over_link(schema.side) {
+            return build(direction);
+        }
+        ZeroOrderHold::new(schema.len(), DEFAULT_RESIDUAL_WINDOW)
+            .map(|p| Box::new(p) as Box<dyn Predictor>)
+            .map_err(|source| ChainError::Predictor {
+                side: schema.side.name().to_owned(),
+                source: Box::new(source),
+            })
+    };
+    Ok([side(&config.operator)?, side(&config.robot)?])
 }
 
 /// Predictors rebuilt and fed the recent outputs off the forwarding thread

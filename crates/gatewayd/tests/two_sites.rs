@@ -61,8 +61,12 @@ fn two_sites(name: &str, proto: &str, wait: &str) {
             "{site}: {served:?}"
         );
         assert_eq!(served.received, link.received, "{site}: {served:?}");
+        // The relayed direction is the other site's: nothing published
+        // here, and only the hold built for it (no chain, no refits).
         let relayed = &stats.directions[relayed_index];
         assert_eq!(relayed.counters.forwarded, 0, "{site}: {relayed:?}");
+        assert_eq!(relayed.predictor, "zoh", "{site}: {relayed:?}");
+        assert_eq!(stats.directions[1 - relayed_index].predictor, "linear");
     }
 }
 
