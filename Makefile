@@ -18,13 +18,27 @@ help:
 	@echo "make table3      Table 3: a bundle per method and architecture, timed by the Rust predictor bench"
 	@echo "make soak        gatewayd for DURATION s (default 3600) under loss, kills and reloads, then its checks"
 	@echo "make venv        the project virtualenv with the Python dependencies"
+	@echo "make node-deps   the Node.js packages of tools/viewer-check (the recordings' and live view's independent readers)"
 	@echo "make wheel       build the tactile wheel into the virtualenv (maturin develop --release)"
+	@echo "make test-wheel  the same in the dev profile, as the tests import it"
 	@echo "make fuzz        each fuzz target for FUZZ_SECONDS (default 60; needs nightly and cargo-fuzz)"
+
+# torch from PyPI brings ~5 GB of CUDA wheels, and a registry connection can
+# break mid-file: pip retries and resumes each download (the resuming flag
+# needs the upgraded pip), and the whole install is tried three times (wheels
+# that arrived stay in pip's cache).
+PIP_NET := --retries 10 --timeout 60
+define pip_install
+for try in 1 2 3; do \
+  $(VPY) -m pip install --quiet $(PIP_NET) $(1) && break; \
+  [ $$try -lt 3 ] || exit 1; echo "pip install $(1): attempt $$try failed, retrying" >&2; sleep 10; \
+done
+endef
 
 $(VENV_STAMP): py/requirements-dev.txt
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
-	$(VPY) -m pip install --quiet --upgrade pip
-	$(VPY) -m pip install --quiet -r py/requirements-dev.txt
+	$(call pip_install,--upgrade pip)
+	$(call pip_install,--resume-retries 20 -r py/requirements-dev.txt)
 	rm -f $(VENV)/.tactile-deps-*
 	touch $@
 
@@ -51,10 +65,22 @@ lint: fmt-check clippy py-lint
 doc:
 	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 
+# The Node.js readers Foxglove uses (tools/viewer-check), pinned by its lock file.
+VIEWER_CHECK := tools/viewer-check
+VIEWER_CHECK_STAMP := $(VIEWER_CHECK)/node_modules/.tactile-$(shell sha256sum $(VIEWER_CHECK)/package-lock.json 2>/dev/null | cut -c1-12)
+
+$(VIEWER_CHECK_STAMP): $(VIEWER_CHECK)/package-lock.json
+	cd $(VIEWER_CHECK) && npm ci --no-audit --no-fund --ignore-scripts --loglevel=error
+	touch $@
+
+.PHONY: node-deps
+node-deps: $(VIEWER_CHECK_STAMP)
+
 .PHONY: cargo-test
-# The venv comes first: the signal crate's recording test decodes our MCAP files
-# with the Python `mcap` package, and CI=true makes it required.
-cargo-test: venv
+# The venv and the Node.js readers come first: the signal crate's recording
+# test decodes our MCAP files with the Python `mcap` package, the viewer test
+# with tools/viewer-check, and CI=true makes both required.
+cargo-test: venv node-deps
 	cargo test --workspace --locked
 
 .PHONY: wheel
@@ -64,8 +90,17 @@ wheel: venv
 	    $(VENV)/bin/maturin develop --release --quiet -m py/Cargo.toml; \
 	fi
 
+.PHONY: test-wheel
+# The wheel the tests import, in the dev profile: it reuses the dependencies
+# `cargo test` has just built (the release wheel compiles them all again at
+# full optimisation, minutes of CI for about 10 s less of pytest), and keeps
+# debug assertions on. `make wheel` puts the release wheel back.
+test-wheel: venv
+	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH \
+	  $(VENV)/bin/maturin develop --quiet -m py/Cargo.toml
+
 .PHONY: pytest
-pytest: wheel
+pytest: test-wheel
 	if [ -d py/tests ]; then $(VPY) -m pytest -q py/tests; fi
 
 .PHONY: test

@@ -185,3 +185,19 @@ fn machine() -> String {
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!("{model}, {cores} cores")
 }
+
+/// Pins the calling thread to CPU `cpu`; whether the kernel accepted it (a
+/// CPU the machine lacks, or a cpuset without it, is refused).
+pub fn pin_current_thread_to(cpu: usize) -> bool {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return false;
+    }
+    // SAFETY: `set` is a zeroed cpu_set_t on the stack, CPU_SET writes
+    // within it (`cpu` is below CPU_SETSIZE), and sched_setaffinity reads
+    // `size_of::<cpu_set_t>()` bytes from it for the calling thread (0).
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+    }
+}

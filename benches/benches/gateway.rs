@@ -8,261 +8,18 @@
 //! come from an hdrhistogram over individual round trips and are printed;
 //! criterion reports the mean per round trip.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+mod support;
+
 use std::time::Duration;
 
-use criterion::{Criterion, criterion_group};
+use criterion::Criterion;
 use hdrhistogram::Histogram;
-use iceoryx2::prelude::*;
-use tactile_gatewayd::{
-    Config, Control, Gateway, SampleReceiver, SampleSender, Summary, monotonic_ns,
-};
-use tactile_signal::{Sample, Schema, Side};
+use support::*;
+use tactile_gatewayd::monotonic_ns;
+use tactile_signal::{Sample, Side};
 
-/// The bench gateway's config; `predictor(side)` is the body of that
-/// side's `[*.predictor]` table and `extra` goes into `[gateway]`.
-fn config_with(
-    prefix: &str,
-    wait: &str,
-    predictor: impl Fn(&str) -> String,
-    extra: &str,
-) -> Config {
-    parse(&config_text(prefix, wait, predictor, extra))
-}
-
-fn parse(text: &str) -> Config {
-    Config::parse(text, std::path::Path::new("bench.toml")).expect("bench config")
-}
-
-/// The text behind [`config_with`].
-fn config_text(
-    prefix: &str,
-    wait: &str,
-    predictor: impl Fn(&str) -> String,
-    extra: &str,
-) -> String {
-    let (operator_predictor, robot_predictor) = (predictor("operator"), predictor("robot"));
-    format!(
-        r#"
-[gateway]
-node-name = "{prefix}-gw"
-sample-period-us = 1000
-deadline-slack-us = 500
-stream-timeout-ms = 5000
-wait = "{wait}"
-{extra}
-[services]
-operator-in = "{prefix}/operator/in"
-operator-out = "{prefix}/operator/out"
-robot-in = "{prefix}/robot/in"
-robot-out = "{prefix}/robot/out"
-stats = "{prefix}/stats"
-[operator.predictor]
-{operator_predictor}
-[operator.safety]
-max-predictions = 2000
-recover-samples = 1
-variance-limit = 1e9
-force-ramp-ms = 100
-release-ramp-ms = 1
-position-limit = 10.0
-velocity-limit = 100.0
-force-limit = 20.0
-position-step = 20.0
-velocity-step = 200.0
-force-step = 40.0
-[robot.predictor]
-{robot_predictor}
-[robot.safety]
-max-predictions = 2000
-recover-samples = 1
-variance-limit = 1e9
-force-ramp-ms = 100
-release-ramp-ms = 1
-position-limit = 10.0
-velocity-limit = 100.0
-force-limit = 20.0
-position-step = 20.0
-velocity-step = 200.0
-force-step = 40.0
-[metrics]
-stats-interval-ms = 1000
-log-interval-s = 3600
-"#
-    )
-}
-
-fn config(prefix: &str, wait: &str) -> Config {
-    config_with(prefix, wait, |_| LINEAR.to_owned(), "")
-}
-
-/// A side's `[*.predictor]` table body, by side name.
-type PredictorTable = dyn Fn(&str) -> String;
-
-const LINEAR: &str = "kind = \"chain\"\nmembers = [{ kind = \"linear\" }]";
-
-/// The shipped ResNet bundle of `side` in front of linear extrapolation, as
-/// in edge.toml.
-fn bundle_predictor(side: &str) -> String {
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../models/{side}-resnet"));
-    format!(
-        "kind = \"chain\"\nmembers = [{{ kind = \"onnx\", bundle = {:?} }}, {{ kind = \"linear\" }}]",
-        dir.display().to_string()
-    )
-}
-
-/// A forwarder thread: the gateway, or a relay that republishes as is.
-struct Forwarder {
-    stop: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<Option<Summary>>>,
-}
-
-impl Forwarder {
-    fn gateway(config: Config) -> Forwarder {
-        let control = Control::new();
-        let stop = control.stop_flag();
-        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-        let thread = std::thread::spawn(move || {
-            let mut gw = Gateway::start(&config).expect("gateway");
-            ready_tx.send(()).expect("ready");
-            let reason = gw.run(&control, &mut |_| {}).expect("run");
-            Some(gw.finish(reason).expect("finish"))
-        });
-        ready_rx.recv().expect("gateway started");
-        Forwarder {
-            stop,
-            thread: Some(thread),
-        }
-    }
-
-    fn relay(prefix: &str, spin: bool) -> Forwarder {
-        let stop = Arc::new(AtomicBool::new(false));
-        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-        let (flag, prefix) = (stop.clone(), prefix.to_owned());
-        let thread = std::thread::spawn(move || {
-            let (node, _, _) =
-                tactile_gatewayd::create_node(&format!("{prefix}-relay")).expect("node");
-            let rx =
-                SampleReceiver::open(&node, &format!("{prefix}/relay/in"), 1024, 1).expect("rx");
-            let tx =
-                SampleSender::open(&node, &format!("{prefix}/relay/out"), 1024, 1).expect("tx");
-            let waitset = WaitSetBuilder::new()
-                .create::<ipc::Service>()
-                .expect("waitset");
-            let _guard = waitset.attach_notification(rx.listener()).expect("attach");
-            ready_tx.send(()).expect("ready");
-            while !flag.load(Ordering::Relaxed) {
-                if !spin {
-                    let _ = waitset.wait_and_process_once_with_timeout(
-                        |_| CallbackProgression::Continue,
-                        Duration::from_millis(50),
-                    );
-                    rx.drain_events();
-                }
-                while let Some(s) = rx.receive().expect("receive") {
-                    tx.send(&s).expect("send");
-                }
-            }
-            None
-        });
-        ready_rx.recv().expect("relay started");
-        Forwarder {
-            stop,
-            thread: Some(thread),
-        }
-    }
-
-    fn finish(mut self) -> Option<Summary> {
-        self.stop.store(true, Ordering::Relaxed);
-        self.thread.take().and_then(|t| t.join().ok()).flatten()
-    }
-}
-
-struct Client {
-    tx: SampleSender,
-    rx: SampleReceiver,
-    sequence: AtomicU64,
-    values: Vec<f64>,
-}
-
-impl Client {
-    fn new(node: &Node<ipc::Service>, input: &str, output: &str) -> Client {
-        Client {
-            tx: SampleSender::open(node, input, 1024, 1).expect("tx"),
-            rx: SampleReceiver::open(node, output, 1024, 1).expect("rx"),
-            sequence: AtomicU64::new(0),
-            values: vec![0.01; Schema::paper_default(Side::Operator).len()],
-        }
-    }
-
-    /// Sends fresh samples until one comes back: a forwarder that has just
-    /// started may not be connected yet, and a sample sent before that is
-    /// never answered (resending the same sequence would be a duplicate).
-    fn connect(&self) {
-        let deadline = std::time::Instant::now() + Duration::from_secs(10);
-        while std::time::Instant::now() < deadline {
-            let seq = self.sequence.fetch_add(1, Ordering::Relaxed);
-            let sample =
-                Sample::real(Side::Operator, seq, monotonic_ns(), &self.values).expect("sample");
-            self.tx.send(&sample).expect("send");
-            let wait_until = std::time::Instant::now() + Duration::from_millis(5);
-            while std::time::Instant::now() < wait_until {
-                if let Some(s) = self.rx.receive().expect("receive")
-                    && s.sequence == seq
-                {
-                    return;
-                }
-                std::hint::spin_loop();
-            }
-        }
-        panic!("the forwarder did not answer within 10 s");
-    }
-
-    /// Connects, then runs `WARM_ROUND_TRIPS` unmeasured round trips (the
-    /// gateway's session starts with its first sample).
-    fn warm(&self) {
-        self.connect();
-        for _ in 0..WARM_ROUND_TRIPS {
-            self.round_trip();
-        }
-    }
-
-    /// One round trip, ns.
-    fn round_trip(&self) -> u64 {
-        let seq = self.sequence.fetch_add(1, Ordering::Relaxed);
-        let sample =
-            Sample::real(Side::Operator, seq, monotonic_ns(), &self.values).expect("sample");
-        let t0 = monotonic_ns();
-        self.tx.send(&sample).expect("send");
-        loop {
-            if let Some(s) = self.rx.receive().expect("receive")
-                && s.sequence == seq
-            {
-                return monotonic_ns() - t0;
-            }
-            std::hint::spin_loop();
-        }
-    }
-}
-
-fn percentiles(label: &str, h: &Histogram<u64>) -> (f64, f64) {
-    let (p50, p99) = (
-        h.value_at_quantile(0.5) as f64 / 1e3,
-        h.value_at_quantile(0.99) as f64 / 1e3,
-    );
-    println!(
-        "{label}: p50 {p50:.2} us  p99 {p99:.2} us  (n = {})",
-        h.len()
-    );
-    (p50, p99)
-}
-
-const ROUND_TRIPS: usize = 20_000;
 /// Spin mode alternates the two paths in this many phases each.
 const SPIN_PHASES: usize = 10;
-const WARM_ROUND_TRIPS: usize = 2_000;
 
 /// Starts the forwarder of one path: `true` the gateway, `false` the relay.
 fn forwarder(prefix: &str, wait: &str, gateway: bool) -> Forwarder {
@@ -270,12 +27,6 @@ fn forwarder(prefix: &str, wait: &str, gateway: bool) -> Forwarder {
         Forwarder::gateway(config(prefix, wait))
     } else {
         Forwarder::relay(prefix, wait == "spin")
-    }
-}
-
-fn record_round_trips(client: &Client, h: &mut Histogram<u64>, n: usize) {
-    for _ in 0..n {
-        h.record(client.round_trip()).expect("record");
     }
 }
 
@@ -380,12 +131,7 @@ fn over_link(_c: &mut Criterion) {
         .expect("port")
         .port();
     let site = |name: &str, remote: &str, listen: &str, connect: &str| {
-        let mut text = config_text(
-            &format!("{prefix}-{name}"),
-            "event",
-            |_| LINEAR.to_owned(),
-            "",
-        );
+        let mut text = config_text(&format!("{prefix}-{name}"), "event", linear, "");
         text.push_str(&format!(
             "[link]\nremote = \"{remote}\"\nlisten = [{listen}]\nconnect = [{connect}]\n\
              operator-key = \"{prefix}/operator\"\nrobot-key = \"{prefix}/robot\"\n"
@@ -433,98 +179,237 @@ fn over_link(_c: &mut Criterion) {
     }
 }
 
-/// Sends at the real 1 kHz rate, leaving out every fifth sample, and reads
-/// the gateway's own deadline-to-publication histogram.
+/// One case of [`missed_deadline`]: the wait strategy, what goes into
+/// `[gateway]`, and whether the sides predict with the shipped ResNet.
+struct MissCase {
+    label: &'static str,
+    wait: &'static str,
+    gateway: &'static str,
+    /// The body of each side's `[*.predictor]` table.
+    predictor: fn(&str) -> String,
+}
+
+/// Issue 12's online selection: the ResNet, linear extrapolation and the
+/// hold all predict every miss, and each channel publishes the member with
+/// the lowest recent error against the late truths.
+fn lowest_error(side: &str) -> String {
+    format!(
+        "kind = \"chain\"\nmembers = [{}, {{ kind = \"linear\" }}, {{ kind = \"zoh\" }}]\n\
+         select = \"lowest-error\"",
+        resnet_member(side)
+    )
+}
+
+/// Both sides at the real 1 kHz rate, the operator leaving out every fifth
+/// sample: the gateway's own deadline-to-publication histogram of the
+/// operator's substitutes, and the robot's one-way latency through the
+/// gateway when its sample lands on the operator's deadline (sent half a
+/// period after the operator's, which is the deadline slack): there, a
+/// network run at the deadline on the forwarding thread delays it.
 fn missed_deadline(_c: &mut Criterion) {
-    let have_bundles = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models/operator-resnet/bundle.json")
-        .is_file();
+    let have_bundles = ["operator", "robot"].iter().all(|side| {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../models/{side}-resnet/bundle.json"))
+            .is_file()
+    });
     if !have_bundles {
-        eprintln!("skipping the ResNet cases: models/operator-resnet is missing");
+        eprintln!("skipping the ResNet cases: models/<side>-resnet is missing");
     }
-    let linear = |_: &str| LINEAR.to_owned();
-    let mut cases: Vec<(&str, &str, bool, &PredictorTable)> = vec![
-        ("spin, linear", "spin", false, &linear),
-        ("event, linear", "event", false, &linear),
+    let case = |label, wait, gateway, predictor| MissCase {
+        label,
+        wait,
+        gateway,
+        predictor,
+    };
+    let mut cases = vec![
+        case("spin, linear", "spin", "", linear),
+        case("event, linear", "event", "", linear),
     ];
     if have_bundles {
-        cases.push((
-            "spin, resnet at the deadline",
-            "spin",
-            false,
-            &bundle_predictor,
-        ));
-        cases.push((
-            "spin, resnet predict-ahead",
-            "spin",
-            true,
-            &bundle_predictor,
-        ));
-    }
-    for (label, wait, ahead, predictor) in cases {
-        let prefix = format!(
-            "bench{}-miss-{}",
-            std::process::id(),
-            label.replace([' ', ','], "")
-        );
-        let (node, _, _) =
-            tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
-        let config = config_with(
-            &prefix,
-            wait,
-            predictor,
-            &format!("predict-ahead = {ahead}"),
-        );
-        let gateway = Forwarder::gateway(config);
-        let client = Client::new(
-            &node,
-            &format!("{prefix}/operator/in"),
-            &format!("{prefix}/operator/out"),
-        );
-        // A realistic stream (the networks were trained on the simulator):
-        // the simulated operator of the tapping task.
-        let sim = tactile_sim::simulate(
-            tactile_sim::Task::TappingMaxStiffnessZ,
-            &tactile_sim::SimConfig::default(),
-            5.5,
-            0,
-        )
-        .expect("simulation");
-        let t0 = monotonic_ns() + 1_000_000;
-        for k in 0..5000u64 {
-            // Sleep through most of the period and spin only its last 200 us:
-            // a client spinning the whole period would be a second busy
-            // thread beside the spinning gateway on this 2-core VM, leaving
-            // no core for anything else, and the preemptions that follow
-            // land in the figures as multi-millisecond delays.
-            let due = t0 + k * 1_000_000;
-            let now = monotonic_ns();
-            if due > now + 200_000 {
-                std::thread::sleep(Duration::from_nanos(due - now - 200_000));
-            }
-            while monotonic_ns() < due {
-                while client.rx.receive().expect("receive").is_some() {}
-                std::hint::spin_loop();
-            }
-            while client.rx.receive().expect("receive").is_some() {}
-            if k % 5 != 4 {
-                let row = sim.operator_row(k as usize);
-                let s = Sample::real(Side::Operator, k, monotonic_ns(), row).expect("sample");
-                client.tx.send(&s).expect("send");
-            }
+        for (wait, variants) in [
+            (
+                "spin",
+                [
+                    "spin, resnet at the deadline",
+                    "spin, resnet predict-ahead",
+                    "spin, resnet predictor-thread",
+                ],
+            ),
+            (
+                "event",
+                [
+                    "event, resnet at the deadline",
+                    "event, resnet predict-ahead",
+                    "event, resnet predictor-thread",
+                ],
+            ),
+        ] {
+            cases.push(case(variants[0], wait, "", bundle_predictor));
+            cases.push(case(
+                variants[1],
+                wait,
+                "predict-ahead = true",
+                bundle_predictor,
+            ));
+            cases.push(case(
+                variants[2],
+                wait,
+                "predictor-thread = true",
+                bundle_predictor,
+            ));
         }
-        let summary = gateway.finish().expect("summary");
-        let d = &summary.stats.directions[0];
-        println!(
-            "[{label}] missed deadline -> substitute published: p50 {:.2} us  p99 {:.2} us  max {:.2} us over {} substitutes, last by {} ({} predictor errors) (target p99 <= 50 us)",
-            d.substitution_delay_p50_ns as f64 / 1e3,
-            d.substitution_delay_p99_ns as f64 / 1e3,
-            d.substitution_delay_max_ns as f64 / 1e3,
-            d.counters.substituted,
-            d.predictor,
-            d.counters.predictor_errors
-        );
+        for (label, wait, gateway) in [
+            ("spin, lowest-error at the deadline", "spin", ""),
+            (
+                "spin, lowest-error predictor-thread",
+                "spin",
+                "predictor-thread = true",
+            ),
+            ("event, lowest-error at the deadline", "event", ""),
+            (
+                "event, lowest-error predictor-thread",
+                "event",
+                "predictor-thread = true",
+            ),
+        ] {
+            cases.push(case(label, wait, gateway, lowest_error));
+        }
     }
+    // The gateway's forwarding thread on CPU 1, everything else (this
+    // client, the predictor threads) on CPU 0, as `[gateway]`'s CPU
+    // settings are meant to be used. Unpinned, a client that busy-waits
+    // for the robot's output shares a core with the gateway it just woke
+    // (the scheduler places a woken thread near its waker), and the
+    // figures measure that queue instead (hundreds of us, in event mode).
+    let pinned = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2)
+        && tactile_benches::pin_current_thread_to(0);
+    if !pinned {
+        eprintln!("one CPU: the gateway and this client share it");
+    }
+    // `TACTILE_MISS_CASES=event` runs the cases whose label holds `event`.
+    let only = std::env::var("TACTILE_MISS_CASES").unwrap_or_default();
+    for c in cases.iter().filter(|c| c.label.contains(&only)) {
+        run_misses(c, pinned);
+    }
+}
+
+fn run_misses(c: &MissCase, pinned: bool) {
+    let label = c.label;
+    let cpus = if pinned {
+        "forwarding-cpus = [1]\nworker-cpus = [0]\n"
+    } else {
+        ""
+    };
+    let prefix = format!(
+        "bench{}-miss-{}",
+        std::process::id(),
+        label.replace([' ', ','], "")
+    );
+    let (node, _, _) = tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
+    let predictor = c.predictor;
+    let extra = format!("{cpus}{}", c.gateway);
+    let gateway = Forwarder::gateway(config_with(&prefix, c.wait, predictor, &extra));
+    let side = |name: &str| {
+        Client::new(
+            &node,
+            &format!("{prefix}/{name}/in"),
+            &format!("{prefix}/{name}/out"),
+        )
+    };
+    let (operator, robot) = (side("operator"), side("robot"));
+    // A realistic stream (the networks were trained on the simulator):
+    // the simulated operator of the tapping task.
+    let sim = tactile_sim::simulate(
+        tactile_sim::Task::TappingMaxStiffnessZ,
+        &tactile_sim::SimConfig::default(),
+        5.5,
+        0,
+    )
+    .expect("simulation");
+    let mut on_deadline = Histogram::<u64>::new(3).expect("hist");
+    let mut elsewhere = Histogram::<u64>::new(3).expect("hist");
+    let mut unanswered = 0u64;
+    let t0 = monotonic_ns() + 1_000_000;
+    for k in 0..5000u64 {
+        let due = t0 + k * 1_000_000;
+        sleep_then_spin(due, &[&operator, &robot]);
+        if k % 5 != 4 {
+            let row = sim.operator_row(k as usize);
+            let s = Sample::real(Side::Operator, k, monotonic_ns(), row).expect("sample");
+            operator.tx.send(&s).expect("send");
+        }
+        // The robot's sample k, on the deadline of the operator's sample k
+        // (the operator's values: the simulated robot's tapping forces
+        // leave this bench's envelope).
+        sleep_then_spin(due + 500_000, &[&operator]);
+        let row = sim.operator_row(k as usize);
+        let sent = monotonic_ns();
+        robot
+            .tx
+            .send(&Sample::real(Side::Robot, k, sent, row).expect("sample"))
+            .expect("send");
+        let latency = loop {
+            match robot.rx.receive().expect("receive") {
+                Some(s) if s.sequence == k => break Some(monotonic_ns() - sent),
+                Some(_) => {}
+                // Back to the operator's next sample in time.
+                None if monotonic_ns() - sent > 300_000 => break None,
+                None => std::hint::spin_loop(),
+            }
+        };
+        // The first 100 periods warm the sessions up.
+        match latency {
+            _ if k < 100 => {}
+            Some(ns) if k % 5 == 4 => on_deadline.record(ns).expect("record"),
+            Some(ns) => elsewhere.record(ns).expect("record"),
+            None => unanswered += 1,
+        }
+    }
+    let summary = gateway.finish().expect("summary");
+    let d = &summary.stats.directions[0];
+    println!(
+        "[{label}] missed deadline -> substitute published: p50 {:.2} us  p99 {:.2} us  max {:.2} us over {} substitutes, last by {} ({} predictor errors, {} late) (target p99 <= 50 us event, <= 20 us spin)",
+        d.substitution_delay_p50_ns as f64 / 1e3,
+        d.substitution_delay_p99_ns as f64 / 1e3,
+        d.substitution_delay_max_ns as f64 / 1e3,
+        d.counters.substituted,
+        d.predictor,
+        d.counters.predictor_errors,
+        d.counters.predictor_late,
+    );
+    percentiles(
+        &format!("[{label}] robot sample on the operator's missed deadline, one way"),
+        &on_deadline,
+    );
+    percentiles(
+        &format!("[{label}] robot sample elsewhere, one way"),
+        &elsewhere,
+    );
+    if unanswered > 0 {
+        println!("[{label}] {unanswered} robot samples not back within 300 us");
+    }
+}
+
+/// Sleeps through most of the time to `due` and spins only its last 200 us,
+/// draining `clients`' outputs: a client spinning the whole period would be
+/// a second busy thread beside a spinning gateway on this 2-core VM, leaving
+/// no core for anything else, and the preemptions that follow land in the
+/// figures as multi-millisecond delays.
+fn sleep_then_spin(due: u64, clients: &[&Client]) {
+    let now = monotonic_ns();
+    if due > now + 200_000 {
+        std::thread::sleep(Duration::from_nanos(due - now - 200_000));
+    }
+    let drain = || {
+        for c in clients {
+            while c.rx.receive().expect("receive").is_some() {}
+        }
+    };
+    while monotonic_ns() < due {
+        drain();
+        std::hint::spin_loop();
+    }
+    drain();
 }
 
 /// Resident memory of a `gatewayd` process (the release binary next to this
@@ -581,13 +466,29 @@ fn resident_memory(_c: &mut Criterion) {
     let _ = child.wait();
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
-    targets = pass_through, over_link, missed_deadline, resident_memory
-}
+/// One of this bench's targets.
+type Target = fn(&mut Criterion);
 
 fn main() {
-    benches();
-    Criterion::default().configure_from_args().final_summary();
+    // `cargo bench --bench gateway -- missed` runs the targets whose name
+    // holds `missed` (criterion's own filter sees only the criterion
+    // benchmarks, and most targets here print their figures instead).
+    let filter = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let targets: [(&str, Target); 4] = [
+        ("pass_through", pass_through),
+        ("over_link", over_link),
+        ("missed_deadline", missed_deadline),
+        ("resident_memory", resident_memory),
+    ];
+    let mut c = Criterion::default()
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1))
+        .configure_from_args();
+    for (name, target) in targets {
+        if filter.as_deref().is_none_or(|f| name.contains(f)) {
+            target(&mut c);
+        }
+    }
+    c.final_summary();
 }

@@ -3,7 +3,7 @@
 //!
 //! **The hop.** Round trips between this process and an echo process (this
 //! same binary, re-executed), over a raw UDP socket pair and over Zenoh
-//! (TCP and UDP transports, peer mode, loopback), in event mode (the
+//! (TCP, UDP and QUIC with mutual TLS, peer mode, loopback), in event mode (the
 //! receiver sleeps until the sample arrives) and spin mode (it polls). The
 //! Zenoh side receives as the gateway does: Zenoh's callback queues the
 //! sample and the waiting thread takes it. Both paths run in alternating
@@ -15,18 +15,26 @@
 //! Zenoh over TCP and the robot site's gateway, against the same sample
 //! through one gateway on one host, interleaved in the same run.
 
+// The link tests' certificate generator, one file for both.
+#[path = "../../crates/gatewayd/tests/harness/certs.rs"]
+mod certs;
+
 use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::sync::OnceLock;
 use std::sync::mpsc::{Receiver, sync_channel};
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group};
 use hdrhistogram::Histogram;
-use tactile_gatewayd::{LinkConfig, LinkMode};
+use tactile_gatewayd::{LinkConfig, LinkMode, TlsConfig};
 use tactile_signal::Side;
 use zenoh::Wait;
 
 /// The environment variable that turns this binary into the echo process.
 const ECHO: &str = "TACTILE_LINK_ECHO";
+/// Where the echo finds the QUIC paths' certificates.
+const CERTS: &str = "TACTILE_LINK_CERTS";
 const ROUND_TRIPS: usize = 10_000;
 const PHASES: usize = 5;
 const PAYLOAD: usize = 288;
@@ -60,8 +68,33 @@ fn take(rx: &Receiver<Vec<u8>>, wait: Receive) -> Vec<u8> {
     }
 }
 
-/// A session with the gateway's own settings (`LinkConfig::zenoh_config`).
-fn zenoh_session(listen: &[String], connect: &[String]) -> zenoh::Session {
+/// The QUIC paths' certificates (QUIC authenticates both ends): made once
+/// by the bench, found by the echo through `$TACTILE_LINK_CERTS`.
+fn cert_dir() -> &'static std::path::Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        if let Some(dir) = std::env::var_os(CERTS) {
+            return PathBuf::from(dir);
+        }
+        let dir = std::env::temp_dir().join(format!("tactile-link-bench-{}", std::process::id()));
+        certs::certificates(&dir);
+        dir
+    })
+}
+
+/// `site`'s certificates in `dir` (made by [`certs::certificates`]).
+fn tls(dir: &std::path::Path, site: &str) -> TlsConfig {
+    TlsConfig {
+        root_ca: dir.join("ca.pem"),
+        certificate: dir.join(format!("{site}.pem")),
+        private_key: dir.join(format!("{site}.key")),
+    }
+}
+
+/// A session with the gateway's own settings (`LinkConfig::zenoh_config`);
+/// a `quic/` endpoint presents `site`'s certificate from `$TACTILE_LINK_CERTS`.
+fn zenoh_session(listen: &[String], connect: &[String], site: &str) -> zenoh::Session {
+    let quic = listen.iter().chain(connect).any(|e| e.starts_with("quic/"));
     let link = LinkConfig {
         remote: Side::Operator,
         mode: LinkMode::Peer,
@@ -70,7 +103,7 @@ fn zenoh_session(listen: &[String], connect: &[String]) -> zenoh::Session {
         operator_key: "bench/ping".into(),
         robot_key: "bench/pong".into(),
         queue_capacity: 1024,
-        tls: None,
+        tls: quic.then(|| tls(cert_dir(), site)),
     };
     let config = link.zenoh_config().expect("zenoh config");
     zenoh::open(config).wait().expect("zenoh session")
@@ -130,7 +163,7 @@ fn echo(spec: &str) {
         }
     } else {
         let endpoint = parts[2..].join(":");
-        let session = zenoh_session(&[], &[endpoint]);
+        let session = zenoh_session(&[], &[endpoint], "operator-site");
         let (publisher, _subscriber, rx) = zenoh_ends(&session, "bench/pong", "bench/ping");
         loop {
             let m = take(&rx, wait);
@@ -154,6 +187,7 @@ fn spawn_echo(spec: &str) -> Child {
     Child(
         std::process::Command::new(exe)
             .env(ECHO, spec)
+            .env(CERTS, cert_dir())
             .stdout(std::process::Stdio::null())
             .spawn()
             .expect("echo process"),
@@ -249,7 +283,7 @@ struct ZenohPath {
 impl ZenohPath {
     fn new(proto: &str, wait: Receive) -> ZenohPath {
         let endpoint = format!("{proto}/127.0.0.1:{}", free_port());
-        let session = zenoh_session(std::slice::from_ref(&endpoint), &[]);
+        let session = zenoh_session(std::slice::from_ref(&endpoint), &[], "robot-site");
         let (publisher, subscriber, rx) = zenoh_ends(&session, "bench/ping", "bench/pong");
         let echo = spawn_echo(&format!("zenoh:{}:{endpoint}", wait.name()));
         let start = Instant::now();
@@ -297,7 +331,7 @@ fn us(h: &Histogram<u64>, q: f64) -> f64 {
 /// The hop: raw UDP and Zenoh round trips in alternating phases.
 fn hop(c: &mut Criterion) {
     for wait in [Receive::Event, Receive::Spin] {
-        for proto in ["tcp", "udp"] {
+        for proto in ["tcp", "udp", "quic"] {
             let mut raw = UdpPath::new(wait);
             let mut zenoh = ZenohPath::new(proto, wait);
             let mut hr = Histogram::<u64>::new(3).expect("hist");
@@ -359,5 +393,6 @@ fn main() {
         return;
     }
     benches();
+    let _ = std::fs::remove_dir_all(cert_dir());
     Criterion::default().configure_from_args().final_summary();
 }

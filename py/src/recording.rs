@@ -70,6 +70,19 @@ impl PyRecording {
         self.inner.other_topics.clone()
     }
 
+    /// Channel names per side as recorded (``{"operator": [...], "robot": [...]}``);
+    /// a side's list is empty in a recording that does not name them.
+    #[getter]
+    fn channel_names(&self) -> std::collections::BTreeMap<&'static str, Vec<String>> {
+        tactile_signal::Side::ALL
+            .into_iter()
+            .map(|side| {
+                let names = &self.inner.channel_names[usize::from(side.as_u8())];
+                (side.name(), names.clone())
+            })
+            .collect()
+    }
+
     /// Number of samples recorded on ``topic``.
     fn count(&self, topic: &str) -> PyResult<usize> {
         Ok(self.inner.samples(self::topic(topic)?).len())

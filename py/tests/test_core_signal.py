@@ -232,15 +232,19 @@ def test_the_real_iotactilesim_trace_imports(sdb_path: Path) -> None:
 _SAMPLE = struct.Struct("<HBBII4xQQ16d16d")
 
 
-def _write_recording(path: Path, rows: np.ndarray, side: int, topic: str) -> None:
-    """An MCAP file in tactile's layout written with the independent `mcap` package."""
+def _write_recording(path: Path, rows: np.ndarray, side: int, topic: str, legacy: bool = False) -> None:
+    """An MCAP file in tactile's layout written with the independent `mcap` package:
+    the ROS 1 encoding with the channel names in the metadata, or (``legacy``) the
+    encoding of recordings from before the sample topics carried a ROS 1 schema."""
     from mcap.writer import Writer
 
+    schema_encoding, encoding = ("tactile.layout.v1", "tactile.sample.v1") if legacy else ("ros1msg", "ros1")
+    metadata = {} if legacy else {"channels": ",".join(Schema.paper_default("robot").names)}
     with path.open("wb") as f:
         w = Writer(f)
         w.start()
-        schema_id = w.register_schema(name="tactile.Sample.v1", encoding="tactile.layout.v1", data=b"{}")
-        channel = w.register_channel(topic=topic, message_encoding="tactile.sample.v1", schema_id=schema_id)
+        schema_id = w.register_schema(name="tactile.Sample.v1", encoding=schema_encoding, data=b"{}")
+        channel = w.register_channel(topic=topic, message_encoding=encoding, schema_id=schema_id, metadata=metadata)
         events = w.register_channel(topic="/events", message_encoding="json", schema_id=0)
         for i, row in enumerate(rows):
             values = list(row) + [0.0] * (16 - len(row))
@@ -250,12 +254,17 @@ def _write_recording(path: Path, rows: np.ndarray, side: int, topic: str) -> Non
         w.finish()
 
 
-def test_a_recording_written_by_an_independent_mcap_writer_reads_back(tmp_path: Path, rng: np.random.Generator) -> None:
+@pytest.mark.parametrize("legacy", [False, True])
+def test_a_recording_written_by_an_independent_mcap_writer_reads_back(
+    tmp_path: Path, rng: np.random.Generator, legacy: bool
+) -> None:
     rows = rng.uniform(-0.01, 0.01, size=(25, 9))
     path = tmp_path / "run.mcap"
-    _write_recording(path, rows, side=1, topic="/robot/out")
+    _write_recording(path, rows, side=1, topic="/robot/out", legacy=legacy)
     rec = tactile.read_recording(path)
     assert rec.complete
+    names = [] if legacy else list(Schema.paper_default("robot").names)
+    assert rec.channel_names == {"operator": [], "robot": names}
     assert rec.count("/robot/out") == 25 and rec.count("/operator/in") == 0
     s = rec.samples("/robot/out")
     np.testing.assert_array_equal(s["values"], rows)
@@ -267,6 +276,23 @@ def test_a_recording_written_by_an_independent_mcap_writer_reads_back(tmp_path: 
     assert "/robot/out" in tactile.Recording.sample_topics()
     with pytest.raises(KeyError, match=r"not a sample topic"):
         rec.count("/robot/sideways")
+
+
+def test_a_recording_names_its_schema_and_refuses_another(tmp_path: Path, rng: np.random.Generator) -> None:
+    from tactile.data import TraceFileError, load_recording
+
+    rows = rng.uniform(-0.01, 0.01, size=(40, 9))
+    path = tmp_path / "named.mcap"
+    _write_recording(path, rows, side=1, topic="/robot/in")
+    # No --schema: the recorded names pick the built-in schema.
+    loaded = load_recording(path, side="robot")
+    assert loaded.side("robot").schema.names == Schema.paper_default("robot").names
+    np.testing.assert_array_equal(loaded.side("robot").data, rows)
+    # A schema of the right width but other names is refused, naming both.
+    renamed = Schema("robot", [Channel(f"c{i}", c.kind, c.axis, c.unit, c.limit)
+                               for i, c in enumerate(Schema.paper_default("robot").channels)])
+    with pytest.raises(TraceFileError, match=r"channels are \[p_x, .*\], the schema's \[c0, c1"):
+        load_recording(path, side="robot", schema=renamed)
 
 
 def test_bad_recordings_raise_recording_error_naming_the_file(tmp_path: Path) -> None:

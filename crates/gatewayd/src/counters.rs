@@ -16,7 +16,7 @@ macro_rules! direction_counters {
     ($( #[doc = $doc:literal] $name:ident, )*) => {
         /// Event counters of one direction, monotone over the gateway's life.
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize, schemars::JsonSchema)]
         pub struct DirectionCounters {
             $( #[doc = $doc] pub $name: u64, )*
             /// Malformed samples by [`RejectReason::code`] − 1 (labels:
@@ -60,6 +60,8 @@ direction_counters! {
     clamped,
     /// Failed predictor calls.
     predictor_errors,
+    /// Substitutes the predictor thread had not computed by the deadline (published from its hold).
+    predictor_late,
     /// Sessions started.
     sessions,
     // -- output safety --

@@ -12,15 +12,18 @@ use crate::clock::{DeadlineTimer, monotonic_ns, wall_ns};
 use crate::config::{Config, RecorderPolicy, WaitStrategy};
 use crate::control::{Control, ExitReason};
 use crate::direction::Direction;
+use crate::events::{EventKind, EventRecord};
 use crate::realtime;
-use crate::reload::{Reload, build_pair, drop_off_thread, poll_reload, spawn_reload};
+use crate::reload::{Reload, build_pair, drop_off_thread, on_threads, poll_reload, spawn_reload};
 use crate::service::ServiceManager;
 use crate::sink::Sink;
 use tactile_signal::Side;
 
 use crate::ipc::{IpcError, create_node, stats_service};
 use crate::link::LinkError;
+use crate::live::{LiveError, LiveView};
 use crate::metrics::{GatewayCounters, PrometheusEndpoint, StatsMessage, StatsSnapshot};
+use crate::observers::Observers;
 use crate::ports::Ports;
 use crate::predictors::ChainError;
 use crate::record::{RecordError, SampleTopic, SessionRecorder};
@@ -38,6 +41,9 @@ pub enum GatewayError {
     /// The recording failed.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// The live view could not start.
+    #[error(transparent)]
+    Live(#[from] LiveError),
     /// A predictor could not be built.
     #[error(transparent)]
     Build(#[from] ChainError),
@@ -90,7 +96,7 @@ struct State {
     node: Node<ipc::Service>,
     directions: [Direction; 2],
     stats_publisher: Publisher<ipc::Service, StatsMessage, ()>,
-    recording: Option<SessionRecorder>,
+    observers: Observers,
     prometheus: Option<PrometheusEndpoint>,
     start_ns: u64,
     wall_offset_ns: i128,
@@ -119,7 +125,7 @@ impl Gateway {
         // the metrics server) inherit the worker CPUs; `run` moves the
         // forwarding loop to its own.
         realtime::pin_current_thread(&config.realtime.worker_cpus, "gateway's workers");
-        let [op, rb] = build_pair(config)?;
+        let [op, rb] = on_threads(config, build_pair(config)?)?;
         let (node, stale_nodes_cleaned, failed) = create_node(&config.node_name)?;
         // Installs iceoryx2's SIGINT/SIGTERM handler now rather than at the
         // first loop check, so an early SIGTERM still shuts down cleanly.
@@ -140,7 +146,15 @@ impl Gateway {
                 message: format!("{e:?}"),
             })?;
         let recording = match &config.recording {
-            Some(r) => Some(SessionRecorder::start(r, "gatewayd")?),
+            Some(r) => Some(SessionRecorder::start(
+                r,
+                "gatewayd",
+                channel_names(config),
+            )?),
+            None => None,
+        };
+        let live = match &config.live {
+            Some(l) => Some(LiveView::start(l, &channel_names(config))?),
             None => None,
         };
         let prometheus = match config.metrics.prometheus {
@@ -162,7 +176,7 @@ impl Gateway {
                 config: config.clone(),
                 node,
                 stats_publisher,
-                recording,
+                observers: Observers { recording, live },
                 prometheus,
                 start_ns,
                 wall_offset_ns,
@@ -227,10 +241,19 @@ impl Gateway {
         let now = monotonic_ns();
         let stats = state.publish_stats(&ports, now)?;
         drop(ports);
-        let records_dropped = state.recording.as_ref().map_or(0, SessionRecorder::dropped);
+        let records_dropped = state
+            .observers
+            .recording
+            .as_ref()
+            .map_or(0, SessionRecorder::dropped);
         let keep_forwarding = state.config.recording.as_ref().map(|r| r.on_failure)
             == Some(RecorderPolicy::KeepForwarding);
-        let recordings = match state.recording.take().map(SessionRecorder::finish) {
+        let recordings = match state
+            .observers
+            .recording
+            .take()
+            .map(SessionRecorder::finish)
+        {
             Some(Ok(files)) => files,
             // Reported when it happened; the policy says the gateway runs on.
             Some(Err(e)) if keep_forwarding => {
@@ -251,7 +274,7 @@ impl Gateway {
 
 impl State {
     fn counters(&self, ports: &Ports) -> GatewayCounters {
-        let recorder = self.recording.as_ref();
+        let recorder = self.observers.recording.as_ref();
         GatewayCounters {
             publish_errors: self.publish_errors,
             records_dropped: recorder.map_or(0, SessionRecorder::dropped),
@@ -259,6 +282,8 @@ impl State {
             reload_failures: self.reload_failures,
             publisher_changes: self.publisher_changes,
             link: ports.link_counters(),
+            live_dropped: self.observers.live.as_ref().map_or(0, LiveView::dropped),
+            live_clients: self.observers.live.as_ref().map_or(0, LiveView::clients),
         }
     }
 
@@ -274,7 +299,7 @@ impl State {
             &mut self.directions[index],
             Sink {
                 tx: ports.output(index)?,
-                recording: self.recording.as_ref(),
+                observers: &self.observers,
                 side,
                 wall_offset_ns: self.wall_offset_ns,
                 publish_errors: &mut self.publish_errors[index],
@@ -303,9 +328,8 @@ impl State {
                     }
                 }
                 None => {
-                    if let Some(r) = &self.recording {
-                        r.sample(SampleTopic::new(SIDES[index], true), wall, &sample);
-                    }
+                    let topic = SampleTopic::new(SIDES[index], true);
+                    self.observers.sample(topic, wall, &sample);
                     ports.relay(&sample);
                 }
             }
@@ -339,14 +363,13 @@ impl State {
                     "input sample from a new publisher"
                 );
             }
-            if let Some(r) = &self.recording {
-                let mut event = serde_json::json!({"event": "input-publisher", "side": side,
-                    "publisher": id, "changes": *changes, "t_ns": self.wall(now)});
-                if let Some(p) = previous {
-                    event["previous"] = p.value().to_string().into();
-                }
-                r.event(self.wall(now), event);
-            }
+            let event = EventRecord {
+                publisher: Some(id),
+                previous: previous.map(|p| p.value().to_string()),
+                changes: Some(*changes),
+                ..EventRecord::new(EventKind::InputPublisher, SIDES[index], self.wall(now))
+            };
+            self.observers.event(&event);
         }
     }
 
@@ -357,11 +380,16 @@ impl State {
         Ok(operator || robot)
     }
 
+    /// Resolves both directions' deadlines, then hands their predictors'
+    /// work over: every output of this round is out before any wake-up.
     fn poll(&mut self, ports: &Ports, now: u64) {
         for i in 0..2 {
             if let Some((dir, mut sink)) = self.sink(ports, i) {
                 dir.poll(now, &mut sink);
             }
+        }
+        for dir in &mut self.directions {
+            dir.flush_predictor();
         }
     }
 
@@ -517,7 +545,11 @@ impl State {
         if control.stop.load(Ordering::Relaxed) {
             return Ok(Some(ExitReason::Requested));
         }
-        if let Some(failure) = self.recording.as_ref().and_then(SessionRecorder::failure)
+        if let Some(failure) = self
+            .observers
+            .recording
+            .as_ref()
+            .and_then(SessionRecorder::failure)
             && !self.recorder_failure_seen
         {
             // The writer thread logged the error when it happened.
@@ -595,12 +627,7 @@ impl State {
         if let Ok(slot) = self.stats_publisher.loan_uninit() {
             let _ = slot.write_payload(message).send();
         }
-        if let Some(r) = &self.recording {
-            r.stats(
-                self.wall(now),
-                serde_json::to_value(&snapshot).unwrap_or_default(),
-            );
-        }
+        self.observers.stats(self.wall(now), &snapshot);
         if let Some(p) = &self.prometheus {
             p.update(snapshot.prometheus());
         }
@@ -624,6 +651,14 @@ const DRAIN_BUDGET: usize = 64;
 const PRESENCE_INTERVAL_NS: u64 = 100_000_000;
 
 const SIDES: [Side; 2] = [Side::Operator, Side::Robot];
+
+/// The operator's then the robot's channel names, for the observers' labels.
+fn channel_names(config: &Config) -> [Vec<String>; 2] {
+    SIDES.map(|side| {
+        let schema = &config.direction(side).params.schema;
+        schema.channels.iter().map(|c| c.name.clone()).collect()
+    })
+}
 
 struct Housekeeping {
     next_check_ns: u64,

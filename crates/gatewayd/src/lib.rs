@@ -84,7 +84,11 @@
 //! when the operator and the robot are at two sites, one direction's input
 //! and the other's output to the other site's gateway over Zenoh ([`Link`]:
 //! each direction is predicted at its receiving edge),
-//! records every session to MCAP ([`SessionRecorder`]), publishes its
+//! records every session to MCAP ([`SessionRecorder`]: sample topics under
+//! a ROS 1 schema of their own bytes, `/events` ([`EventRecord`]) and
+//! `/stats` with JSON Schemas, so Foxglove decodes them; [`foxglove_layout`]
+//! lays them out), serves the same channels live over the Foxglove
+//! WebSocket protocol ([`LiveView`], `[live]`), publishes its
 //! counters ([`DirectionCounters`]) and latencies on an iceoryx2 service and
 //! as Prometheus text ([`StatsSnapshot`]); the binary
 //! `peer` plays the operator or the robot ([`run_peer`]).
@@ -103,10 +107,14 @@ mod control;
 mod counters;
 mod describe;
 mod direction;
+mod events;
 mod gateway;
 mod ipc;
+mod layout;
 mod link;
+mod live;
 mod metrics;
+mod observers;
 mod peer;
 mod ports;
 mod predictors;
@@ -122,8 +130,8 @@ mod wakeup;
 
 pub use clock::{DeadlineTimer, monotonic_ns, wall_ns};
 pub use config::{
-    Config, ConfigError, DemoConfig, DirectionConfig, LinkConfig, LinkMode, MetricsConfig,
-    RecorderPolicy, RecordingConfig, Services, TlsConfig, WaitStrategy,
+    Config, ConfigError, DemoConfig, DirectionConfig, LinkConfig, LinkMode, LiveConfig,
+    MetricsConfig, RecorderPolicy, RecordingConfig, Services, TlsConfig, WaitStrategy,
 };
 pub use control::{Control, ExitReason};
 pub use counters::{DirectionCounters, REJECT_REASONS};
@@ -132,11 +140,14 @@ pub use direction::{
     Direction, DirectionEvent, DirectionMetrics, DirectionParams, DirectionSink, Envelope,
     REJECT_REPORT_NS, Replay, SWAP_CATCH_UP, SafetyParams, SafetyReason, StreamParams,
 };
+pub use events::{EventKind, EventRecord};
 pub use gateway::{Gateway, GatewayError, Summary};
 pub use ipc::{
     IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
 };
+pub use layout::foxglove_layout;
 pub use link::{Link, LinkError};
+pub use live::{LiveError, LiveView};
 pub use metrics::{
     ChannelAccuracy, DirectionStats, DirectionStatsWire, GatewayCounters, LinkCounters,
     PrometheusEndpoint, StatsMessage, StatsSnapshot,
@@ -144,5 +155,7 @@ pub use metrics::{
 pub use peer::{PeerError, PeerOptions, PeerReport, TraceSource, run_peer};
 pub use predictors::{ChainError, build};
 pub use realtime::RealtimeConfig;
-pub use record::{RecordError, SampleTopic, SessionRecorder};
+pub use record::{
+    EVENTS_SCHEMA, RecordError, STATS_SCHEMA, SampleTopic, SessionRecorder, json_schema,
+};
 pub use score::{ChannelScore, OnlineScore};

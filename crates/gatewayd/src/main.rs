@@ -29,6 +29,10 @@ struct Cli {
     /// Validate the configuration, build the predictors, print a summary and exit.
     #[arg(long)]
     check_config: bool,
+    /// Print a Foxglove layout for this configuration's recordings (a plot
+    /// per channel of each side, the online error, the events) and exit.
+    #[arg(long, conflicts_with_all = ["check_config", "demo"])]
+    foxglove_layout: bool,
     /// Also spawn simulated operator and robot peers (the demo), stop after
     /// the configured duration and print a summary.
     #[arg(long)]
@@ -93,6 +97,14 @@ fn main() -> ExitCode {
     };
     if cli.check_config {
         return check_config(&config);
+    }
+    if cli.foxglove_layout {
+        let layout = tactile_gatewayd::foxglove_layout(&config);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&layout).unwrap_or_default()
+        );
+        return ExitCode::SUCCESS;
     }
     match run(&cli, &config) {
         Ok(()) => ExitCode::SUCCESS,

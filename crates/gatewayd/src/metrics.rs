@@ -11,6 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::counters::DirectionCounters;
@@ -52,7 +53,9 @@ pub struct DirectionStatsWire {
 
 /// Counters of the gateway outside its two directions.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 pub struct GatewayCounters {
     /// Output samples iceoryx2 refused to publish, operator then robot stream.
     pub publish_errors: [u64; 2],
@@ -67,11 +70,17 @@ pub struct GatewayCounters {
     pub publisher_changes: [u64; 2],
     /// The link to the other site (all 0 without one).
     pub link: LinkCounters,
+    /// Records the live view dropped (its queue full).
+    pub live_dropped: u64,
+    /// Viewers connected to the live view now.
+    pub live_clients: u64,
 }
 
 /// What crossed the link to the other site.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 pub struct LinkCounters {
     /// Samples received from the other site and handed to the direction.
     pub received: u64,
@@ -91,7 +100,7 @@ pub struct LinkCounters {
 
 impl GatewayCounters {
     /// Name, help text and value of each, for the Prometheus export.
-    fn exported(&self) -> [(&'static str, &'static str, u64); 13] {
+    fn exported(&self) -> [(&'static str, &'static str, u64); 15] {
         [
             (
                 "publish_errors_operator",
@@ -158,6 +167,16 @@ impl GatewayCounters {
                 "1 while the other site consumes the relayed stream.",
                 self.link.remote_consumer,
             ),
+            (
+                "live_dropped",
+                "Records the live view dropped with its queue full.",
+                self.live_dropped,
+            ),
+            (
+                "live_clients",
+                "Viewers connected to the live view.",
+                self.live_clients,
+            ),
         ]
     }
 }
@@ -184,7 +203,7 @@ impl LinkCounters {
 /// The message of the iceoryx2 stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.GatewayStats.v5")]
+#[type_name("tactile.GatewayStats.v7")]
 pub struct StatsMessage {
     /// Nanoseconds since the gateway started.
     pub uptime_ns: u64,
@@ -195,7 +214,7 @@ pub struct StatsMessage {
 }
 
 /// The online accuracy of one channel's substitutes.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ChannelAccuracy {
     /// Channel name.
     pub name: String,
@@ -221,7 +240,7 @@ pub struct ChannelAccuracy {
 }
 
 /// A snapshot of one direction's metrics.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct DirectionStats {
     /// `operator` or `robot`: whose samples.
     pub side: String,
@@ -265,7 +284,7 @@ pub struct DirectionStats {
 }
 
 /// A snapshot of the whole gateway.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct StatsSnapshot {
     /// Nanoseconds since start.
     pub uptime_ns: u64,

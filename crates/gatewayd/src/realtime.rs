@@ -1,14 +1,14 @@
 //! Giving the forwarding loop a core: CPU affinity, `SCHED_FIFO` and locked
 //! memory (`[gateway]` `forwarding-cpus`, `worker-cpus`,
-//! `realtime-priority`, `lock-memory`).
+//! `realtime-priority`, `lock-memory`, `predictor-thread`).
 //!
 //! A thread inherits the affinity of the thread that creates it. So the
 //! worker set is applied to the starting thread *before* the predictors are
-//! built, and every thread created during the start (the GP's refit thread,
-//! the recorder's writer, the metrics server) inherits it; the forwarding
-//! loop then moves its own thread to the forwarding set, and the threads it
-//! creates later (a reload, dropping old predictors) move themselves back to
-//! the worker set. Priority and locked memory need privileges the service
+//! built, and every thread created during the start (the predictor threads,
+//! the GP's refit thread, the recorder's writer, the metrics server)
+//! inherits it; the forwarding loop then moves its own thread to the
+//! forwarding set, and the threads it creates later (a reload, dropping old
+//! predictors) move themselves back to the worker set. Priority and locked memory need privileges the service
 //! may not have (`CAP_SYS_NICE`, `RLIMIT_MEMLOCK`): refused, they are a
 //! warning and the gateway runs on without them.
 //!
@@ -28,6 +28,10 @@ pub struct RealtimeConfig {
     /// `mlockall(MCL_CURRENT | MCL_FUTURE)` and a pre-faulted stack, so the
     /// loop never waits on a page fault.
     pub lock_memory: bool,
+    /// Each direction's predictor on a thread of its own
+    /// ([`tactile_predictor::ThreadedPredictor`], in the worker set): no
+    /// network run on the forwarding thread, a miss costs a copy.
+    pub predictor_thread: bool,
 }
 
 /// CPUs the kernel knows of (online or not), at most `CPU_SETSIZE`: the

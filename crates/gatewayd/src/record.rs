@@ -1,12 +1,31 @@
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::config::RecordingConfig;
+use crate::events::EventRecord;
+use crate::metrics::StatsSnapshot;
+use crate::observers::{Handoff, Observed};
 pub use tactile_signal::SampleTopic;
-use tactile_signal::{RecorderOptions, RecordingError, RotatingRecorder, RotationPolicy, Sample};
+use tactile_signal::{
+    JsonSchema, RecorderOptions, RecordingError, RotatingRecorder, RotationPolicy,
+};
+
+/// Schema name of the `/events` records ([`EventRecord`]).
+pub const EVENTS_SCHEMA: &str = "tactile.GatewayEvent.v1";
+/// Schema name of the `/stats` records ([`StatsSnapshot`]).
+pub const STATS_SCHEMA: &str = "tactile.StatsSnapshot.v1";
+
+/// The JSON Schema of `T` under `name`, derived from the type the gateway
+/// serialises, so the schema cannot drift from the records.
+pub fn json_schema<T: schemars::JsonSchema>(name: &str) -> JsonSchema {
+    JsonSchema {
+        name: name.to_owned(),
+        schema: schemars::schema_for!(T).to_value().to_string(),
+    }
+}
 
 /// Recording failures, naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -28,21 +47,6 @@ pub enum RecordError {
     Panicked,
 }
 
-#[derive(Debug)]
-#[allow(clippy::large_enum_variant)] // Samples dominate; boxing them would allocate per record.
-enum Record {
-    Sample {
-        topic: SampleTopic,
-        log_ns: u64,
-        sample: Sample,
-    },
-    Json {
-        stats: bool,
-        log_ns: u64,
-        value: serde_json::Value,
-    },
-}
-
 /// Records a session to MCAP on a writer thread, so that compression and
 /// disk I/O never block the forwarding loop. The loop hands records over a
 /// bounded queue; when the queue is full, or the writer has failed (a full
@@ -51,8 +55,7 @@ enum Record {
 /// happens and stays visible through [`SessionRecorder::failure`].
 #[derive(Debug)]
 pub struct SessionRecorder {
-    tx: Option<SyncSender<Record>>,
-    dropped: Arc<AtomicU64>,
+    handoff: Handoff,
     failed: Arc<AtomicBool>,
     failure: Arc<Mutex<Option<String>>>,
     thread: Option<std::thread::JoinHandle<Result<Vec<PathBuf>, RecordError>>>,
@@ -64,7 +67,12 @@ impl SessionRecorder {
     /// in one second, never pick the same name (and the signal crate
     /// creates each file exclusively, so a collision would be an error, not
     /// an overwrite).
-    pub fn start(config: &RecordingConfig, prefix: &str) -> Result<SessionRecorder, RecordError> {
+    /// `channel_names` are the operator's then the robot's, for a viewer's labels.
+    pub fn start(
+        config: &RecordingConfig,
+        prefix: &str,
+        channel_names: [Vec<String>; 2],
+    ) -> Result<SessionRecorder, RecordError> {
         let stamp = format!("{}-{}", crate::clock::wall_ns(), std::process::id());
         // The layout, chunking, crash-safe flushing and rotation are the
         // signal crate's; this type only moves the writing off the loop.
@@ -74,6 +82,9 @@ impl SessionRecorder {
             RecorderOptions {
                 flush_interval_ns: config.flush_interval.as_nanos() as u64,
                 mode: config.mode,
+                channel_names,
+                events_schema: Some(json_schema::<EventRecord>(EVENTS_SCHEMA)),
+                stats_schema: Some(json_schema::<StatsSnapshot>(STATS_SCHEMA)),
                 ..RecorderOptions::default()
             },
             RotationPolicy {
@@ -81,7 +92,7 @@ impl SessionRecorder {
                 max_duration_ns: Some(config.rotate_interval.as_nanos() as u64),
             },
         )?;
-        let (tx, rx) = std::sync::mpsc::sync_channel(config.queue_capacity);
+        let (handoff, rx) = Handoff::new(config.queue_capacity);
         let flush_interval = config.flush_interval;
         let failed = Arc::new(AtomicBool::new(false));
         let failure = Arc::new(Mutex::new(None));
@@ -104,52 +115,21 @@ impl SessionRecorder {
                 source,
             })?;
         Ok(SessionRecorder {
-            tx: Some(tx),
-            dropped: Arc::new(AtomicU64::new(0)),
+            handoff,
             failed,
             failure,
             thread: Some(thread),
         })
     }
 
-    fn send(&self, record: Record) {
-        if let Some(tx) = &self.tx
-            && let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = tx.try_send(record)
-        {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-
-    /// Records a sample (its raw repr(C) bytes).
-    pub fn sample(&self, topic: SampleTopic, log_ns: u64, sample: &Sample) {
-        self.send(Record::Sample {
-            topic,
-            log_ns,
-            sample: *sample,
-        });
-    }
-
-    /// Records a JSON event on `/events`.
-    pub fn event(&self, log_ns: u64, value: serde_json::Value) {
-        self.send(Record::Json {
-            stats: false,
-            log_ns,
-            value,
-        });
-    }
-
-    /// Records a JSON stats snapshot on `/stats`.
-    pub fn stats(&self, log_ns: u64, value: serde_json::Value) {
-        self.send(Record::Json {
-            stats: true,
-            log_ns,
-            value,
-        });
+    /// Queues a record for the writer thread.
+    pub(crate) fn send(&self, record: Observed) {
+        self.handoff.send(record);
     }
 
     /// Records dropped because the queue was full or the writer had failed.
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.handoff.dropped()
     }
 
     /// The writer's error, once it has failed (it records nothing after).
@@ -162,7 +142,7 @@ impl SessionRecorder {
 
     /// Drains the queue, finishes the file and returns the files written.
     pub fn finish(mut self) -> Result<Vec<PathBuf>, RecordError> {
-        self.tx = None;
+        self.handoff.close();
         match self.thread.take() {
             Some(t) => t.join().unwrap_or(Err(RecordError::Panicked)),
             None => Ok(Vec::new()),
@@ -172,7 +152,7 @@ impl SessionRecorder {
 
 impl Drop for SessionRecorder {
     fn drop(&mut self) {
-        self.tx = None;
+        self.handoff.close();
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
@@ -183,7 +163,7 @@ impl Drop for SessionRecorder {
 /// flush by log time, an idle stream is flushed by the clock, so a crash
 /// loses at most `flush_interval` either way.
 fn write_loop(
-    rx: &Receiver<Record>,
+    rx: &Receiver<Observed>,
     flush_interval: Duration,
     mut recorder: RotatingRecorder,
 ) -> Result<Vec<PathBuf>, RecordError> {
@@ -191,21 +171,13 @@ fn write_loop(
     let tick = (flush_interval / 4).max(Duration::from_millis(10));
     loop {
         match rx.recv_timeout(tick) {
-            Ok(Record::Sample {
+            Ok(Observed::Sample {
                 topic,
                 log_ns,
                 sample,
             }) => recorder.write_sample(topic, log_ns, &sample)?,
-            Ok(Record::Json {
-                stats: true,
-                log_ns,
-                value,
-            }) => recorder.write_stats(log_ns, &value)?,
-            Ok(Record::Json {
-                stats: false,
-                log_ns,
-                value,
-            }) => recorder.write_event(log_ns, &value)?,
+            Ok(Observed::Stats { log_ns, value }) => recorder.write_stats(log_ns, &value)?,
+            Ok(Observed::Event { log_ns, value }) => recorder.write_event(log_ns, &value)?,
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
         }

@@ -4,7 +4,9 @@
 
 use std::sync::mpsc::{Receiver, TryRecvError};
 
-use tactile_predictor::{DEFAULT_RESIDUAL_WINDOW, Predictor, ZeroOrderHold};
+use tactile_predictor::{
+    BuildError, DEFAULT_RESIDUAL_WINDOW, Predictor, ThreadedPredictor, ZeroOrderHold,
+};
 
 use crate::config::{Config, DirectionConfig};
 use crate::direction::{Direction, Replay, SWAP_CATCH_UP};
@@ -22,12 +24,41 @@ pub(crate) fn build_pair(config: &Config) -> Result<[Box<dyn Predictor>; 2], Cha
         }
         ZeroOrderHold::new(schema.len(), DEFAULT_RESIDUAL_WINDOW)
             .map(|p| Box::new(p) as Box<dyn Predictor>)
-            .map_err(|source| ChainError::Predictor {
-                side: schema.side.name().to_owned(),
-                source: Box::new(source),
-            })
+            .map_err(|source| refused(direction, source))
     };
     Ok([side(&config.operator)?, side(&config.robot)?])
+}
+
+/// With `predictor-thread`, moves each predicting direction's predictor to
+/// a thread of its own. Called on a thread in the worker set, which the new
+/// threads inherit, and after a replay was fed: the thread's queue holds a
+/// few seconds of calls, less than a long replay.
+pub(crate) fn on_threads(
+    config: &Config,
+    pair: [Box<dyn Predictor>; 2],
+) -> Result<[Box<dyn Predictor>; 2], ChainError> {
+    if !config.realtime.predictor_thread {
+        return Ok(pair);
+    }
+    let [op, rb] = pair;
+    let spawn = |direction: &DirectionConfig, p: Box<dyn Predictor>| {
+        if config.relayed_over_link(direction.params.schema.side) {
+            return Ok(p);
+        }
+        // Thread names are cut at 15 bytes: "pred-operator" fits.
+        let name = format!("pred-{}", direction.params.schema.side.name());
+        ThreadedPredictor::spawn(p, &name)
+            .map(|p| Box::new(p) as Box<dyn Predictor>)
+            .map_err(|source| refused(direction, source))
+    };
+    Ok([spawn(&config.operator, op)?, spawn(&config.robot, rb)?])
+}
+
+fn refused(direction: &DirectionConfig, source: BuildError) -> ChainError {
+    ChainError::Predictor {
+        side: direction.params.schema.side.name().to_owned(),
+        source: Box::new(source),
+    }
 }
 
 /// Predictors rebuilt and fed the recent outputs off the forwarding thread
@@ -56,11 +87,11 @@ pub(crate) fn spawn_reload(config: &Config, replays: [Replay; 2]) -> Reload {
     let config = config.clone();
     let thread = std::thread::spawn(move || {
         realtime::pin_current_thread(&config.realtime.worker_cpus, "reload thread");
-        let built = build_pair(&config).map(|mut pair| {
+        let built = build_pair(&config).and_then(|mut pair| {
             for (p, r) in pair.iter_mut().zip(&replays) {
                 r.feed(p.as_mut());
             }
-            (pair, replays)
+            Ok((on_threads(&config, pair)?, replays))
         });
         let _ = tx.send(built);
     });

@@ -3,14 +3,16 @@
 
 use crate::clock::monotonic_ns;
 use crate::direction::{DirectionEvent, DirectionSink};
+use crate::events::{EventKind, EventRecord};
 use crate::ipc::SampleSender;
-use crate::record::{SampleTopic, SessionRecorder};
+use crate::observers::Observers;
+use crate::record::SampleTopic;
 use tactile_signal::{Sample, Side};
 
 /// One direction's outlets, borrowed from the gateway for one call.
 pub(crate) struct Sink<'a> {
     pub(crate) tx: &'a SampleSender,
-    pub(crate) recording: Option<&'a SessionRecorder>,
+    pub(crate) observers: &'a Observers,
     pub(crate) side: Side,
     pub(crate) wall_offset_ns: i128,
     pub(crate) publish_errors: &'a mut u64,
@@ -37,27 +39,26 @@ impl DirectionSink for Sink<'_> {
     }
 
     fn record_input(&mut self, now_ns: u64, sample: &Sample) {
-        if let Some(r) = self.recording {
-            r.sample(SampleTopic::new(self.side, true), self.wall(now_ns), sample);
-        }
+        let topic = SampleTopic::new(self.side, true);
+        self.observers.sample(topic, self.wall(now_ns), sample);
     }
 
     fn record_output(&mut self, now_ns: u64, sample: &Sample) {
-        if let Some(r) = self.recording {
-            r.sample(
-                SampleTopic::new(self.side, false),
-                self.wall(now_ns),
-                sample,
-            );
-        }
+        let topic = SampleTopic::new(self.side, false);
+        self.observers.sample(topic, self.wall(now_ns), sample);
     }
 
     fn event(&mut self, now_ns: u64, event: DirectionEvent) {
         let side = self.side.name();
-        let json = match event {
+        let record = |kind| EventRecord::new(kind, self.side, self.wall(now_ns));
+        let record = match event {
             DirectionEvent::SessionStart { sequence, resync } => {
                 tracing::info!(side, sequence, resync, "stream started");
-                serde_json::json!({"event": "session-start", "side": side, "sequence": sequence, "resync": resync})
+                EventRecord {
+                    sequence: Some(sequence),
+                    resync: Some(resync),
+                    ..record(EventKind::SessionStart)
+                }
             }
             DirectionEvent::StreamLost { last_sequence } => {
                 tracing::warn!(
@@ -65,7 +66,10 @@ impl DirectionSink for Sink<'_> {
                     last_sequence,
                     "stream lost: no sample within the stream timeout"
                 );
-                serde_json::json!({"event": "stream-lost", "side": side, "last_sequence": last_sequence})
+                EventRecord {
+                    last_sequence: Some(last_sequence),
+                    ..record(EventKind::StreamLost)
+                }
             }
             DirectionEvent::SafetyEngaged { sequence, reason } => {
                 tracing::warn!(
@@ -74,11 +78,18 @@ impl DirectionSink for Sink<'_> {
                     reason = reason.label(),
                     "safety hold engaged: holding position, ramping force to zero"
                 );
-                serde_json::json!({"event": "safety-engaged", "side": side, "sequence": sequence, "reason": reason.label()})
+                EventRecord {
+                    sequence: Some(sequence),
+                    reason: Some(reason.label().to_owned()),
+                    ..record(EventKind::SafetyEngaged)
+                }
             }
             DirectionEvent::SafetyReleased { sequence } => {
                 tracing::info!(side, sequence, "safety hold released by a real sample");
-                serde_json::json!({"event": "safety-released", "side": side, "sequence": sequence})
+                EventRecord {
+                    sequence: Some(sequence),
+                    ..record(EventKind::SafetyReleased)
+                }
             }
             DirectionEvent::Rejecting {
                 reason,
@@ -92,18 +103,22 @@ impl DirectionSink for Sink<'_> {
                     reason = %reason,
                     "rejecting input samples: {rejected} of the last {received} ({reason})"
                 );
-                serde_json::json!({"event": "rejecting", "side": side, "reason": reason.label(),
-                    "message": reason.to_string(), "rejected": rejected, "received": received})
+                EventRecord {
+                    reason: Some(reason.label().to_owned()),
+                    message: Some(reason.to_string()),
+                    rejected: Some(rejected),
+                    received: Some(received),
+                    ..record(EventKind::Rejecting)
+                }
             }
             DirectionEvent::PredictorReloaded { predictor } => {
                 tracing::info!(side, predictor = predictor.label(), "predictor reloaded");
-                serde_json::json!({"event": "predictor-reloaded", "side": side, "predictor": predictor.label()})
+                EventRecord {
+                    predictor: Some(predictor.label().to_owned()),
+                    ..record(EventKind::PredictorReloaded)
+                }
             }
         };
-        if let Some(r) = self.recording {
-            let mut json = json;
-            json["t_ns"] = serde_json::Value::from(self.wall(now_ns));
-            r.event(self.wall(now_ns), json);
-        }
+        self.observers.event(&record);
     }
 }

@@ -7,9 +7,9 @@
 
 mod harness;
 
-use harness::Scene;
 use harness::sites::{free_port, recorded, site_configs, site_stats, spawn_peer};
 use harness::stream::{SAMPLES, check_both_ways, impaired_args};
+use harness::{Scene, certs};
 
 /// Both sites' gateways and peers (robot's first) under the peers'
 /// impairment, the peers' clocks offset by `offsets_ms`, to the end.
@@ -80,46 +80,12 @@ fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_spinning() {
     two_sites("udp", "udp", "spin");
 }
 
-/// A CA and one certificate per site, each for `localhost` and 127.0.0.1,
-/// usable as server and client (the link is mutually authenticated).
-fn certificates(dir: &std::path::Path) {
-    use rcgen::{
-        BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer,
-        KeyPair, KeyUsagePurpose,
-    };
-    let ca_key = KeyPair::generate().expect("ca key");
-    let mut ca = CertificateParams::new(Vec::<String>::new()).expect("ca params");
-    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-    ca.distinguished_name
-        .push(DnType::CommonName, "tactile test CA");
-    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
-    let ca_cert = ca.self_signed(&ca_key).expect("ca cert");
-    std::fs::create_dir_all(dir).expect("certificate dir");
-    std::fs::write(dir.join("ca.pem"), ca_cert.pem()).expect("write");
-    let issuer = Issuer::from_params(&ca, &ca_key);
-    for site in ["robot-site", "operator-site"] {
-        let key = KeyPair::generate().expect("key");
-        let mut params =
-            CertificateParams::new(vec!["localhost".to_owned(), "127.0.0.1".to_owned()])
-                .expect("params");
-        params.distinguished_name.push(DnType::CommonName, site);
-        params.key_usages = vec![KeyUsagePurpose::DigitalSignature];
-        params.extended_key_usages = vec![
-            ExtendedKeyUsagePurpose::ServerAuth,
-            ExtendedKeyUsagePurpose::ClientAuth,
-        ];
-        let cert = params.signed_by(&key, &issuer).expect("sign");
-        std::fs::write(dir.join(format!("{site}.pem")), cert.pem()).expect("write");
-        std::fs::write(dir.join(format!("{site}.key")), key.serialize_pem()).expect("write");
-    }
-}
-
 /// Mutual TLS (QUIC) on loopback with certificates made here: the same
 /// exactly-once streams.
 #[test]
 fn every_sequence_arrives_exactly_once_across_two_sites_over_quic_with_mutual_tls() {
     let scene = Scene::new("two-sites-tls");
-    certificates(&scene.dir);
+    certs::certificates(&scene.dir);
     let endpoint = format!("quic/localhost:{}", free_port("udp"));
     // `site_configs` writes both sites; each then names its own certificate.
     let [robot_site, operator_site] = tls_sites(&scene, &endpoint, ["", ""]);
@@ -151,8 +117,8 @@ fn tls_sites(scene: &Scene, endpoint: &str, dirs: [&str; 2]) -> [std::path::Path
 #[test]
 fn a_site_certified_by_another_ca_is_never_let_in() {
     let scene = Scene::new("two-sites-tls-rogue");
-    certificates(&scene.dir);
-    certificates(&scene.dir.join("rogue"));
+    certs::certificates(&scene.dir);
+    certs::certificates(&scene.dir.join("rogue"));
     let endpoint = format!("quic/localhost:{}", free_port("udp"));
     let [robot_site, operator_site] = tls_sites(&scene, &endpoint, ["", "rogue"]);
     let mut robot_gw = scene.gateway_named(&robot_site, "gatewayd-robot-site");

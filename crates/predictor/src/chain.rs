@@ -645,6 +645,16 @@ impl Predictor for FallbackChain {
             .fold(self.rejections, |sum, m| sum.plus(m.output_rejections()))
     }
 
+    fn flush(&mut self) {
+        for member in &mut self.members {
+            member.flush();
+        }
+    }
+
+    fn late_predictions(&self) -> u64 {
+        self.members.iter().map(|m| m.late_predictions()).sum()
+    }
+
     fn reset(&mut self) {
         self.ledger.clear();
         for member in &mut self.members {

@@ -73,6 +73,15 @@ pub enum PredictError {
         /// The sequence number given.
         found: u64,
     },
+    /// A sequence number above [`MAX_SEQUENCE`](tactile_signal::MAX_SEQUENCE),
+    /// which no valid sample carries: the history could not count past it.
+    #[error("sequence number {seq} is above the largest a sample carries ({max})")]
+    SequenceTooLarge {
+        /// The sequence number given.
+        seq: u64,
+        /// [`MAX_SEQUENCE`](tactile_signal::MAX_SEQUENCE).
+        max: u64,
+    },
     /// `correct` for a sample that has been neither observed nor predicted.
     #[error("cannot correct sample {seq}: the history ends before it (next expected {next})")]
     CorrectionAhead {

@@ -1,3 +1,5 @@
+use tactile_signal::MAX_SEQUENCE;
+
 use crate::error::PredictError;
 
 /// What `History::correct` did with a late sample.
@@ -78,8 +80,15 @@ impl History {
         check_sample(self.channels, seq, values)
     }
 
-    /// Checks that `seq` is the sample right after the history.
+    /// Checks that `seq` is the sample right after the history (and one a
+    /// sample can carry, so that the one after it is a number too).
     pub(crate) fn check_next(&self, seq: u64) -> Result<(), PredictError> {
+        if seq > MAX_SEQUENCE {
+            return Err(PredictError::SequenceTooLarge {
+                seq,
+                max: MAX_SEQUENCE,
+            });
+        }
         match self.next_seq {
             None => Ok(()),
             Some(expected) if seq == expected => Ok(()),

@@ -4,7 +4,8 @@
 //! window; LSTM streaming) — plus a [`FallbackChain`] with an uncertainty
 //! gate (the first member that passes, or per channel an online choice
 //! from the members' recent errors against the late truths: [`select`]) and the
-//! gateway's [`PredictorSpec`].
+//! gateway's [`PredictorSpec`]. A [`ThreadedPredictor`] runs any of them on
+//! a thread of its own, so that a prediction at a deadline is a copy.
 //!
 //! # History
 //!
@@ -92,6 +93,7 @@ mod predict;
 pub mod select;
 mod spec;
 pub mod stack;
+mod threaded;
 
 pub use bundle::{
     Architecture, BUNDLE_FORMAT_VERSION, Bundle, BundleMetadata, BundleNormalisation, Engine,
@@ -106,3 +108,4 @@ pub use predict::{OutputRejections, Predictor, check_prediction};
 pub use select::{Selection, WEIGHT_RATIO};
 pub use spec::{DEFAULT_HALF_LIFE, GpSpec, PredictorSpec, build};
 pub use stack::{STACK_HALF_LIFE, STACK_RIDGE, STACK_WARM_UP};
+pub use threaded::{QUEUE_CAPACITY, ThreadedPredictor};

@@ -125,6 +125,22 @@ pub trait Predictor: Send {
         OutputRejections::default()
     }
 
+    /// Hands over the work the calls so far queued: a
+    /// [`ThreadedPredictor`](crate::ThreadedPredictor) wakes its thread for
+    /// a prediction only here (or at its next call). The gateway calls it
+    /// once the substitute is published, so that the wake-up is not on the
+    /// way to the output. The default does nothing.
+    fn flush(&mut self) {}
+
+    /// Predictions that were not ready when asked for and came from a
+    /// stand-in instead, since construction: a
+    /// [`ThreadedPredictor`](crate::ThreadedPredictor)'s thread still
+    /// computing at the deadline. Predictors that compute on the caller's
+    /// thread report none.
+    fn late_predictions(&self) -> u64 {
+        0
+    }
+
     /// Forget the history (and any carried network state); the next
     /// `observe` may have any sequence number.
     fn reset(&mut self);

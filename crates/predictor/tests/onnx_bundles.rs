@@ -2,6 +2,8 @@
 //! pipeline) through the loader and the predictor, and bad bundles made
 //! from them.
 
+mod support;
+
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
@@ -10,26 +12,7 @@ use tactile_predictor::{
 };
 use tactile_signal::{PredictorId, Schema, Side};
 
-fn models_dir() -> PathBuf {
-    match std::env::var_os("TACTILE_MODELS_DIR") {
-        Some(dir) => PathBuf::from(dir),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models"),
-    }
-}
-
-/// The bundle directory, or `None` (with a message) when it is absent
-/// outside CI; in CI a missing bundle fails the test.
-fn bundle_dir(side: Side, arch: &str) -> Option<PathBuf> {
-    let dir = models_dir().join(format!("{side}-{arch}"));
-    if dir.join("bundle.json").is_file() {
-        return Some(dir);
-    }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("model bundle {} is missing", dir.display());
-    }
-    eprintln!("skipping: model bundle {} is missing", dir.display());
-    None
-}
+use support::bundle_dir;
 
 fn golden(dir: &Path) -> Golden {
     serde_json::from_slice(&std::fs::read(dir.join("golden.json")).unwrap()).unwrap()

@@ -55,8 +55,10 @@
 //! # Recordings
 //! [`Recorder`] writes MCAP: topics `/operator/in`, `/operator/out`,
 //! `/robot/in`, `/robot/out` ([`SampleTopic`]) carry [`Sample::to_le_bytes`]
-//! with message encoding [`SAMPLE_ENCODING`] and a schema record holding
-//! [`SAMPLE_LAYOUT`]; `/events` and `/stats` carry JSON. It closes a chunk
+//! with message encoding [`SAMPLE_ENCODING`] and a schema record holding a
+//! ROS 1 definition of the same bytes, [`SAMPLE_LAYOUT`] with the side's
+//! channels named ([`sample_schema`]), so Foxglove plots them as recorded; `/events` and `/stats` carry JSON, each with the JSON
+//! Schema its writer gives ([`JsonSchema`]). It closes a chunk
 //! and flushes at least every [`RecorderOptions::flush_interval_ns`] of log
 //! time, so a crash loses at most that much; [`read_recording`] reads a
 //! crashed file up to its last complete chunk.
@@ -117,6 +119,7 @@
 
 mod formats;
 mod metrics;
+mod named;
 mod recording;
 mod schema;
 mod trace;
@@ -134,8 +137,10 @@ pub use metrics::{
     ACC_RANGE_SHARE, ACC_REL_EPSILON, ACC_REL_THRESHOLD, ChannelStats, Evaluator, Metrics,
     MetricsError, MetricsReport, Z_95, evaluate,
 };
+pub use named::{SampleSchema, channel_fields, sample_schema};
 pub use recording::{
-    EVENTS_TOPIC, JSON_ENCODING, ReceivedTrace, Recorded, Recorder, RecorderOptions, Recording,
+    CHANNELS_METADATA, EVENTS_TOPIC, JSON_ENCODING, JSON_SCHEMA_ENCODING, JsonSchema,
+    LEGACY_SAMPLE_ENCODING, ReceivedTrace, Recorded, Recorder, RecorderOptions, Recording,
     RecordingCompression, RecordingError, RotatingRecorder, RotationPolicy, SAMPLE_ENCODING,
     SAMPLE_SCHEMA_ENCODING, STATS_TOPIC, SampleTopic, read_recording,
 };

@@ -85,19 +85,42 @@ const _: () = {
 /// sum the gateway forms of a sequence and a window fits a `u64`.
 pub const MAX_SEQUENCE: u64 = (1 << 62) - 1;
 
-/// A textual description of the layout, stored as the MCAP schema record.
+/// The layout as a ROS 1 message definition (schema encoding `ros1msg`):
+/// the schema record of sample topics whose channels have no names;
+/// [`sample_schema`](crate::sample_schema) names them.
+///
+/// ROS 1 serialises these fields little-endian, packed in order, with no
+/// length before a fixed-size array: exactly [`Sample::to_le_bytes`]. So the
+/// recorded bytes are at once the gateway's own form, read back without a
+/// conversion, and a message that Foxglove (and any ROS 1 tool) decodes with
+/// this definition. The constants name the flag bits and predictor codes.
 pub const SAMPLE_LAYOUT: &str = "\
-tactile.Sample.v1: repr(C), little-endian, 288 bytes, alignment 8
-offset 0   u16       version         (= 1)
-offset 2   u8        side            (0 operator, 1 robot)
-offset 3   u8        predictor       (0 none, 1 zoh, 2 linear, 3 gp, 4 fc, 5 resnet, 6 lstm, 7 hold)
-offset 4   u32       flags           (1 real, 2 predicted, 4 held, 8 decayed, 16 late)
-offset 8   u32       channel_count   (<= 16)
-offset 12  u32       reserved        (zero)
-offset 16  u64       sequence
-offset 24  u64       source_time_ns
-offset 32  [f64; 16] values          (first channel_count meaningful)
-offset 160 [f64; 16] variance        (first channel_count meaningful)
+# tactile.Sample.v1: repr(C), little-endian, 288 bytes, alignment 8.
+uint8 SIDE_OPERATOR=0
+uint8 SIDE_ROBOT=1
+uint8 PREDICTOR_NONE=0
+uint8 PREDICTOR_ZOH=1
+uint8 PREDICTOR_LINEAR=2
+uint8 PREDICTOR_GP=3
+uint8 PREDICTOR_FC=4
+uint8 PREDICTOR_RESNET=5
+uint8 PREDICTOR_LSTM=6
+uint8 PREDICTOR_HOLD=7
+uint32 FLAG_REAL=1
+uint32 FLAG_PREDICTED=2
+uint32 FLAG_HELD=4
+uint32 FLAG_DECAYED=8
+uint32 FLAG_LATE=16
+uint16 version          # offset 0 (= 1)
+uint8 side              # offset 2
+uint8 predictor         # offset 3
+uint32 flags            # offset 4
+uint32 channel_count    # offset 8 (<= 16)
+uint32 reserved         # offset 12 (zero)
+uint64 sequence         # offset 16
+uint64 source_time_ns   # offset 24
+float64[16] values      # offset 32 (first channel_count meaningful)
+float64[16] variance    # offset 160 (first channel_count meaningful)
 ";
 
 impl Default for Sample {

@@ -2,9 +2,10 @@ use std::path::Path;
 use std::process::Command;
 
 use tactile_signal::{
-    PredictorId, Recorder, RecorderOptions, RecordingCompression, RecordingError, RotatingRecorder,
-    RotationPolicy, SAMPLE_ENCODING, Sample, SampleFlags, SampleTopic, Schema, Side,
-    read_recording,
+    CHANNELS_METADATA, JSON_SCHEMA_ENCODING, JsonSchema, PredictorId, Recorder, RecorderOptions,
+    RecordingCompression, RecordingError, RotatingRecorder, RotationPolicy, SAMPLE_ENCODING,
+    SAMPLE_LAYOUT, SAMPLE_SCHEMA_ENCODING, SAMPLE_TYPE_NAME, Sample, SampleFlags, SampleTopic,
+    Schema, Side, read_recording, sample_schema,
 };
 
 fn sample(side: Side, seq: u64) -> Sample {
@@ -238,6 +239,97 @@ fn a_rotating_recorder_starts_new_files_by_size() {
     assert_eq!(seqs, (0..1000).collect::<Vec<_>>());
 }
 
+/// The schema records a viewer needs: the ROS 1 layout on every sample
+/// topic, each side's channel names in its metadata (read back by
+/// [`read_recording`]), and the JSON Schemas given for `/events` and `/stats`;
+/// a JSON topic without one has schema id 0, as before.
+#[test]
+fn a_recording_carries_its_schemas_and_channel_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("schemas.mcap");
+    let names: Vec<String> = Schema::paper_default(Side::Operator)
+        .names()
+        .map(str::to_owned)
+        .collect();
+    let options = RecorderOptions {
+        channel_names: [names.clone(), vec!["a".into(), "b".into()]],
+        stats_schema: Some(JsonSchema {
+            name: "test.Stats".into(),
+            schema: r#"{"type":"object"}"#.into(),
+        }),
+        ..RecorderOptions::default()
+    };
+    record(&path, &options, true);
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut seen = 0;
+    for channel in summary.channels.values() {
+        let schema = channel.schema.as_deref();
+        match channel.topic.as_str() {
+            "/events" => assert!(schema.is_none()),
+            "/stats" => {
+                let schema = schema.unwrap();
+                assert_eq!(
+                    (schema.name.as_str(), schema.encoding.as_str()),
+                    ("test.Stats", JSON_SCHEMA_ENCODING)
+                );
+                assert_eq!(&*schema.data, br#"{"type":"object"}"#);
+            }
+            topic => {
+                let schema = schema.unwrap();
+                assert_eq!(channel.message_encoding, SAMPLE_ENCODING, "{topic}");
+                let (side, expected) = if topic.starts_with("/operator") {
+                    (Side::Operator, names.join(","))
+                } else {
+                    (Side::Robot, "a,b".into())
+                };
+                let named = sample_schema(side, &channel_names(&expected));
+                assert_eq!(
+                    (schema.name.as_str(), schema.encoding.as_str()),
+                    (named.name.as_str(), SAMPLE_SCHEMA_ENCODING)
+                );
+                assert_eq!(&*schema.data, named.definition.as_bytes());
+                let fields = match side {
+                    Side::Operator => "float64 f_z\nfloat64[7] unused\n",
+                    Side::Robot => "float64 a\nfloat64 b\nfloat64[14] unused\n",
+                };
+                assert!(named.definition.contains(fields), "{}", named.definition);
+                assert_eq!(channel.metadata[CHANNELS_METADATA], expected, "{topic}");
+            }
+        }
+        seen += 1;
+    }
+    assert_eq!(seen, 6);
+    let read = read_recording(&path).unwrap();
+    assert_eq!(
+        read.channel_names,
+        [names, vec!["a".to_owned(), "b".to_owned()]]
+    );
+}
+
+fn channel_names(joined: &str) -> Vec<String> {
+    joined.split(',').map(str::to_owned).collect()
+}
+
+/// Without channel names, every sample topic has the unnamed layout.
+#[test]
+fn without_channel_names_the_sample_topics_have_the_unnamed_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("unnamed.mcap");
+    record(&path, &RecorderOptions::default(), true);
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let samples = summary
+        .channels
+        .values()
+        .filter(|c| c.message_encoding == SAMPLE_ENCODING);
+    for channel in samples {
+        let schema = channel.schema.as_deref().unwrap();
+        assert_eq!(schema.name, SAMPLE_TYPE_NAME);
+        assert_eq!(&*schema.data, SAMPLE_LAYOUT.as_bytes());
+    }
+}
+
 #[test]
 fn a_missing_recording_names_the_file() {
     let err = read_recording("/nonexistent/x.mcap").unwrap_err();
@@ -278,7 +370,7 @@ with open(sys.argv[1], "rb") as f:
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
         if channel.topic == "/robot/out" and counts[channel.topic] == 15:
             assert channel.message_encoding == "{SAMPLE_ENCODING}", channel.message_encoding
-            assert schema.name == "tactile.Sample.v1", schema.name
+            assert schema.name == "{SAMPLE_TYPE_NAME}", schema.name
             f = struct.unpack("<HBBII4xQQ16d16d", message.data)
             version, side, predictor, flags, count, seq, t = f[:7]
             assert (version, side, predictor, flags, count, seq) == (1, 1, 3, 2, 9, 14), f[:7]

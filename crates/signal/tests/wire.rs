@@ -1,8 +1,84 @@
 use proptest::prelude::*;
 use tactile_signal::{
-    MAX_CHANNELS, MAX_SEQUENCE, PredictorId, RejectReason, SAMPLE_SIZE, Sample, SampleFlags,
-    Schema, Side, WIRE_VERSION, WireError,
+    MAX_CHANNELS, MAX_SEQUENCE, PredictorId, RejectReason, SAMPLE_LAYOUT, SAMPLE_SIZE, Sample,
+    SampleFlags, Schema, Side, WIRE_VERSION, WireError,
 };
+
+/// The ROS 1 definition's fields are the struct's, in order, and its
+/// constants are the wire's flag bits and predictor codes: a ROS 1 decoder
+/// (Foxglove's) given the definition reads the bytes as the gateway does.
+#[test]
+fn the_ros1_layout_describes_the_wire_bytes() {
+    let mut fields = Vec::new();
+    let mut constants = std::collections::BTreeMap::new();
+    for line in SAMPLE_LAYOUT.lines() {
+        let line = line.split('#').next().unwrap().trim();
+        if line.is_empty() {
+            continue;
+        }
+        let (ty, rest) = line.split_once(' ').unwrap();
+        match rest.split_once('=') {
+            Some((name, value)) => {
+                constants.insert(name.to_owned(), value.parse::<u32>().unwrap());
+            }
+            None => fields.push((ty.to_owned(), rest.trim().to_owned())),
+        }
+    }
+    let size = |ty: &str| match ty {
+        "uint8" => 1,
+        "uint16" => 2,
+        "uint32" => 4,
+        "uint64" => 8,
+        "float64[16]" => 8 * MAX_CHANNELS,
+        other => panic!("unexpected type {other}"),
+    };
+    let mut offset = 0;
+    let mut offsets = Vec::new();
+    for (ty, name) in &fields {
+        offsets.push((name.as_str(), offset));
+        offset += size(ty);
+    }
+    assert_eq!(offset, SAMPLE_SIZE);
+    assert_eq!(
+        offsets,
+        [
+            ("version", 0),
+            ("side", 2),
+            ("predictor", 3),
+            ("flags", 4),
+            ("channel_count", 8),
+            ("reserved", 12),
+            ("sequence", 16),
+            ("source_time_ns", 24),
+            ("values", 32),
+            ("variance", 160),
+        ]
+    );
+    for p in PredictorId::ALL {
+        let name = format!("PREDICTOR_{}", p.label().to_uppercase());
+        assert_eq!(constants.get(&name), Some(&(p as u32)), "{name}");
+    }
+    let flags = [
+        ("FLAG_REAL", SampleFlags::REAL),
+        ("FLAG_PREDICTED", SampleFlags::PREDICTED),
+        ("FLAG_HELD", SampleFlags::HELD),
+        ("FLAG_DECAYED", SampleFlags::DECAYED),
+        ("FLAG_LATE", SampleFlags::LATE),
+    ];
+    for (name, flag) in flags {
+        assert_eq!(constants.get(name), Some(&flag.bits()), "{name}");
+    }
+    let all = flags.iter().fold(0, |acc, (_, f)| acc | f.bits());
+    assert_eq!(all, SampleFlags::ALL.bits(), "every flag bit is named");
+    for side in [Side::Operator, Side::Robot] {
+        let name = format!("SIDE_{}", side.name().to_uppercase());
+        assert_eq!(
+            constants.get(&name),
+            Some(&u32::from(side.as_u8())),
+            "{name}"
+        );
+    }
+}
 
 #[test]
 fn a_real_sample_encodes_to_the_documented_byte_layout() {

@@ -155,6 +155,25 @@ def _schema_by_count(channels: int, side: str, path: Path) -> Schema:
     return _BUILT_IN[fits[0]](side)
 
 
+def _recorded_schema(names: list[str], schema: Schema | None, side: str, path: Path) -> Schema | None:
+    """The schema a recording names its channels by (gatewayd writes them into
+    each sample topic's metadata): the built-in one with those names when none
+    is given, a given one only if its names are the recorded ones. ``None``
+    where the recording names none (older recordings)."""
+    if not names:
+        return None
+    if schema is not None:
+        if list(schema.names) != names:
+            raise TraceFileError(f"{path}: the recording's {side} channels are [{', '.join(names)}], "
+                                 f"the schema's [{', '.join(schema.names)}]")
+        return schema
+    for make in _BUILT_IN.values():
+        if list(make(side).names) == names:
+            return make(side)
+    raise TraceFileError(f"{path}: no built-in schema has the recording's {side} channels "
+                         f"[{', '.join(names)}]; give --schema (a TOML file)")
+
+
 def _header(path: Path) -> list[str]:
     with open(path, encoding="utf-8", errors="replace") as f:
         for line in f:
@@ -202,6 +221,7 @@ def _read_side(path: Path, fmt: str, side: str, schema: Schema | None, rate_hz: 
         topic = f"/{side}/in"
         if rec.count(topic) == 0:
             raise TraceFileError(f"{path}: topic {topic} has no samples")
+        schema = _recorded_schema(rec.channel_names[side], schema, side, path) or schema
         if schema is None:
             width = rec.samples(topic)["values"].shape[1]
             schema = _schema_by_count(width, side, path)

@@ -8,6 +8,7 @@ mod direction;
 mod link;
 #[cfg(test)]
 mod link_tests;
+mod live;
 mod raw;
 mod resolve;
 mod summary;
@@ -26,6 +27,7 @@ use crate::direction::DirectionParams;
 use crate::realtime::RealtimeConfig;
 
 pub use link::{LinkConfig, LinkMode, TlsConfig};
+pub use live::LiveConfig;
 
 /// What went wrong loading a configuration. Every variant names the file and,
 /// where it applies, the dotted field path (`robot.safety.force-limit`).
@@ -209,6 +211,8 @@ pub struct Config {
     pub demo: DemoConfig,
     /// The link to the other site; `None`: both peers are on this host.
     pub link: Option<LinkConfig>,
+    /// The live view; `None`: off.
+    pub live: Option<LiveConfig>,
 }
 
 impl Config {

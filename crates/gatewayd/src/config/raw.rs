@@ -24,6 +24,30 @@ pub(super) struct RawConfig {
     pub(super) demo: RawDemo,
     /// Absent: both peers are on this host (no link).
     pub(super) link: Option<RawLink>,
+    /// Absent: no live view.
+    pub(super) live: Option<RawLive>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub(super) struct RawLive {
+    pub(super) listen: String,
+    #[serde(default = "RawLive::default_rate_hz")]
+    pub(super) rate_hz: f64,
+    #[serde(default = "RawLive::default_queue_capacity")]
+    pub(super) queue_capacity: usize,
+    #[serde(default)]
+    pub(super) allow_remote: bool,
+}
+
+impl RawLive {
+    fn default_rate_hz() -> f64 {
+        50.0
+    }
+
+    fn default_queue_capacity() -> usize {
+        1024
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -45,6 +69,7 @@ pub(super) struct RawGateway {
     pub(super) worker_cpus: Vec<usize>,
     pub(super) realtime_priority: u32,
     pub(super) lock_memory: bool,
+    pub(super) predictor_thread: bool,
 }
 
 impl Default for RawGateway {
@@ -66,6 +91,7 @@ impl Default for RawGateway {
             worker_cpus: Vec::new(),
             realtime_priority: 0,
             lock_memory: false,
+            predictor_thread: false,
         }
     }
 }

@@ -147,6 +147,7 @@ impl<'a> Resolver<'a> {
             metrics: self.metrics(&raw.metrics)?,
             demo: self.demo(&raw.demo)?,
             link: self.link(&raw.link)?,
+            live: self.live(&raw.live)?,
         })
     }
 
@@ -186,6 +187,7 @@ impl<'a> Resolver<'a> {
             worker_cpus: cpus("gateway.worker-cpus", &g.worker_cpus)?,
             fifo_priority,
             lock_memory: g.lock_memory,
+            predictor_thread: g.predictor_thread,
         })
     }
 

@@ -53,14 +53,19 @@ impl Config {
         )?;
         writeln!(
             out,
-            "           arrival anchor re-estimated every {} arrivals; late samples {}; predict ahead {}",
+            "           arrival anchor re-estimated every {} arrivals; late samples {}; predict ahead {}; predictor thread {}",
             s.anchor_window,
             if s.forward_late {
                 "forwarded (flagged late) after their substitute"
             } else {
                 "scored, not forwarded"
             },
-            if s.predict_ahead { "on" } else { "off" }
+            if s.predict_ahead { "on" } else { "off" },
+            if self.realtime.predictor_thread {
+                "per direction"
+            } else {
+                "off (the forwarding thread predicts)"
+            }
         )?;
         let v = &self.services;
         writeln!(
@@ -108,6 +113,14 @@ impl Config {
             m.prometheus
                 .map_or("off".to_owned(), |a| format!("on http://{a}/metrics"))
         )?;
+        match &self.live {
+            None => writeln!(out, "live       off")?,
+            Some(l) => writeln!(
+                out,
+                "live       Foxglove WebSocket on ws://{}, sample topics at {} Hz, queue {}",
+                l.listen, l.rate_hz, l.queue_capacity
+            )?,
+        }
         match &self.link {
             None => writeln!(out, "link       off: both peers on this host (iceoryx2)")?,
             Some(l) => {

@@ -553,6 +553,14 @@ fn realtime_settings_are_off_by_default_and_checked_when_given() {
     assert_eq!(c.realtime.forwarding_cpus, [0]);
     assert_eq!(c.realtime.fifo_priority, Some(80));
     assert!(c.realtime.lock_memory);
+    assert!(!c.realtime.predictor_thread);
+    let c = parse(&adding("gateway", "predictor-thread = true")).expect("valid");
+    assert!(c.realtime.predictor_thread);
+    let refused = parse(&adding("gateway", "predictor-thread = 1")).unwrap_err();
+    assert!(
+        refused.to_string().contains("predictor-thread"),
+        "{refused}"
+    );
     assert_eq!(
         field_of(&adding("gateway", "forwarding-cpus = [100000]")),
         "gateway.forwarding-cpus"

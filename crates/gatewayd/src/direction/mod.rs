@@ -310,6 +310,14 @@ impl Direction {
         &self.params
     }
 
+    /// Hands the predictor's queued work over ([`Predictor::flush`]: a
+    /// predictor thread is woken here). Call it once the samples of a
+    /// round of [`Direction::on_sample`] and [`Direction::poll`] are
+    /// published, so that no wake-up stands before an output.
+    pub fn flush_predictor(&mut self) {
+        self.predictor.flush();
+    }
+
     /// The predictor currently in use.
     pub fn predictor_id(&self) -> PredictorId {
         self.predictor.id()

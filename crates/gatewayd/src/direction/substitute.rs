@@ -33,11 +33,16 @@ impl Direction {
     fn predict(&mut self, seq: u64) -> Prediction {
         let n = self.channels;
         let before = self.predictor.output_rejections();
+        let late_before = self.predictor.late_predictions();
         let result = self
             .predictor
             .predict_next(seq, &mut self.mean[..n], &mut self.variance[..n]);
         let after = self.predictor.output_rejections();
         let counters = &mut self.metrics.counters;
+        counters.predictor_late += self
+            .predictor
+            .late_predictions()
+            .saturating_sub(late_before);
         counters.non_finite_mean += after.non_finite_mean.saturating_sub(before.non_finite_mean);
         counters.non_finite_variance += after
             .non_finite_variance

@@ -4,8 +4,10 @@
 
 #![allow(dead_code)]
 
+pub mod certs;
 pub mod sites;
 pub mod stream;
+pub mod viewer;
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -38,6 +40,15 @@ impl Scene {
         }
     }
 
+    /// The `[services]` table of this test's iceoryx2 names.
+    pub fn services(&self) -> String {
+        let n = &self.name;
+        format!(
+            "[services]\noperator-in = \"{n}/operator/in\"\noperator-out = \"{n}/operator/out\"\n\
+             robot-in = \"{n}/robot/in\"\nrobot-out = \"{n}/robot/out\"\nstats = \"{n}/stats\"\n"
+        )
+    }
+
     /// Writes a gateway config with this scene's service names; `extra`
     /// replaces whole `[gateway]` keys through simple line substitution.
     pub fn config(&self, wait: &str, overrides: &[(&str, &str)]) -> PathBuf {
@@ -52,47 +63,10 @@ reorder-capacity = 64
 score-window = 8192
 wait = "{wait}"
 
-[services]
-operator-in = "{n}/operator/in"
-operator-out = "{n}/operator/out"
-robot-in = "{n}/robot/in"
-robot-out = "{n}/robot/out"
-stats = "{n}/stats"
+{services}
 
-[operator]
-[operator.predictor]
-kind = "chain"
-members = [{{ kind = "linear" }}, {{ kind = "zoh" }}]
-[operator.safety]
-max-predictions = 50
-recover-samples = 1
-variance-limit = 1000.0
-force-ramp-ms = 100
-release-ramp-ms = 1
-position-limit = 10.0
-velocity-limit = 100.0
-force-limit = 20.0
-position-step = 20.0
-velocity-step = 200.0
-force-step = 40.0
-
-[robot]
-[robot.predictor]
-kind = "chain"
-members = [{{ kind = "linear" }}, {{ kind = "zoh" }}]
-[robot.safety]
-max-predictions = 50
-recover-samples = 1
-variance-limit = 1000.0
-force-ramp-ms = 100
-release-ramp-ms = 1
-position-limit = 10.0
-velocity-limit = 100.0
-force-limit = 20.0
-position-step = 20.0
-velocity-step = 200.0
-force-step = 40.0
-
+{operator}
+{robot}
 [recording]
 enabled = true
 directory = "rec"
@@ -102,7 +76,10 @@ flush-interval-ms = 200
 stats-interval-ms = 200
 log-interval-s = 1
 "#,
-            n = self.name
+            n = self.name,
+            services = self.services(),
+            operator = side_tables("operator"),
+            robot = side_tables("robot"),
         );
         for (key, value) in overrides {
             let prefix = format!("{key} = ");
@@ -203,6 +180,29 @@ log-interval-s = 1
         files.sort();
         files
     }
+}
+
+/// A side's tables in [`Scene::config`]: both sides are alike.
+fn side_tables(side: &str) -> String {
+    format!(
+        r#"[{side}]
+[{side}.predictor]
+kind = "chain"
+members = [{{ kind = "linear" }}, {{ kind = "zoh" }}]
+[{side}.safety]
+max-predictions = 50
+recover-samples = 1
+variance-limit = 1000.0
+force-ramp-ms = 100
+release-ramp-ms = 1
+position-limit = 10.0
+velocity-limit = 100.0
+force-limit = 20.0
+position-step = 20.0
+velocity-step = 200.0
+force-step = 40.0
+"#
+    )
 }
 
 /// A child process killed on drop.

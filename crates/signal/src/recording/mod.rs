@@ -12,15 +12,25 @@ pub use error::RecordingError;
 pub use read::{Recorded, Recording, read_recording};
 pub use received::ReceivedTrace;
 pub use rotate::{RotatingRecorder, RotationPolicy};
-pub use writer::{Recorder, RecorderOptions, RecordingCompression};
+pub use writer::{JsonSchema, Recorder, RecorderOptions, RecordingCompression};
 
 use crate::schema::Side;
 
-/// Message encoding of the sample topics: the raw little-endian [`Sample`](crate::Sample) bytes.
-pub const SAMPLE_ENCODING: &str = "tactile.sample.v1";
-/// Encoding of the schema record that describes the [`Sample`](crate::Sample) layout; its
-/// data is [`SAMPLE_LAYOUT`](crate::SAMPLE_LAYOUT) as UTF-8 text.
-pub const SAMPLE_SCHEMA_ENCODING: &str = "tactile.layout.v1";
+/// Message encoding of the sample topics: the raw little-endian
+/// [`Sample`](crate::Sample) bytes, which are also the ROS 1 serialisation of
+/// [`SAMPLE_LAYOUT`](crate::SAMPLE_LAYOUT), so Foxglove decodes them as they are.
+pub const SAMPLE_ENCODING: &str = "ros1";
+/// The sample topics' encoding in recordings written before they carried a
+/// ROS 1 schema: the same bytes, still read.
+pub const LEGACY_SAMPLE_ENCODING: &str = "tactile.sample.v1";
+/// Encoding of the sample topics' schema records
+/// ([`sample_schema`](crate::sample_schema)): ROS 1 message definitions of
+/// the same bytes.
+pub const SAMPLE_SCHEMA_ENCODING: &str = "ros1msg";
+/// Encoding of the JSON topics' schema records ([`JsonSchema`]).
+pub const JSON_SCHEMA_ENCODING: &str = "jsonschema";
+/// Channel metadata key of a sample topic: its side's channel names, comma-separated.
+pub const CHANNELS_METADATA: &str = "channels";
 /// Topic of gateway events (JSON objects).
 pub const EVENTS_TOPIC: &str = "/events";
 /// Topic of periodic gateway statistics (JSON objects).
@@ -82,7 +92,8 @@ impl SampleTopic {
         SampleTopic::ALL.into_iter().find(|t| t.topic() == topic)
     }
 
-    pub(super) const fn index(self) -> usize {
+    /// The position in [`SampleTopic::ALL`].
+    pub const fn index(self) -> usize {
         self as usize
     }
 }

@@ -4,7 +4,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::{
-    EVENTS_TOPIC, JSON_ENCODING, RecordingError, SAMPLE_ENCODING, STATS_TOPIC, SampleTopic,
+    CHANNELS_METADATA, EVENTS_TOPIC, JSON_ENCODING, LEGACY_SAMPLE_ENCODING, RecordingError,
+    SAMPLE_ENCODING, STATS_TOPIC, SampleTopic,
 };
 use crate::schema::Schema;
 use crate::trace::Trace;
@@ -30,6 +31,9 @@ pub struct Recording {
     pub events: Vec<Recorded<serde_json::Value>>,
     /// `/stats`, in file order.
     pub stats: Vec<Recorded<serde_json::Value>>,
+    /// The operator's then the robot's channel names, from the sample
+    /// topics' metadata ([`CHANNELS_METADATA`]); empty where not recorded.
+    pub channel_names: [Vec<String>; 2],
     /// Topics present that are not part of the layout, with message counts.
     pub other_topics: BTreeMap<String, usize>,
     /// False when the file ends without its footer (the recorder did not
@@ -151,6 +155,13 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
         };
         let (header, data) = match record {
             mcap::records::Record::Channel(channel) => {
+                if let (Some(topic), Some(names)) = (
+                    SampleTopic::from_topic(&channel.topic),
+                    channel.metadata.get(CHANNELS_METADATA),
+                ) {
+                    recording.channel_names[usize::from(topic.side().as_u8())] =
+                        names.split(',').map(str::to_owned).collect();
+                }
                 let named = (channel.topic, channel.message_encoding);
                 match channels.get(&channel.id) {
                     // The summary repeats each channel; a different one under a known id is not.
@@ -175,7 +186,7 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, RecordingErro
         };
         let (topic, encoding) = (topic.as_str(), encoding.as_str());
         if let Some(sample_topic) = SampleTopic::from_topic(topic) {
-            if encoding != SAMPLE_ENCODING {
+            if encoding != SAMPLE_ENCODING && encoding != LEGACY_SAMPLE_ENCODING {
                 return Err(RecordingError::WrongEncoding {
                     path: path.to_owned(),
                     topic: sample_topic.topic(),

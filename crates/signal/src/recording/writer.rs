@@ -6,10 +6,12 @@ use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use super::{
-    EVENTS_TOPIC, JSON_ENCODING, RecordingError, SAMPLE_ENCODING, SAMPLE_SCHEMA_ENCODING,
-    STATS_TOPIC, SampleTopic,
+    CHANNELS_METADATA, EVENTS_TOPIC, JSON_ENCODING, JSON_SCHEMA_ENCODING, RecordingError,
+    SAMPLE_ENCODING, SAMPLE_SCHEMA_ENCODING, STATS_TOPIC, SampleTopic,
 };
-use crate::wire::{SAMPLE_LAYOUT, SAMPLE_SIZE, SAMPLE_TYPE_NAME, Sample};
+use crate::named::sample_schema;
+use crate::schema::Side;
+use crate::wire::{SAMPLE_SIZE, Sample};
 
 /// Chunk compression of a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -38,6 +40,24 @@ pub struct RecorderOptions {
     /// Unix permission bits of a file [`Recorder::create`] makes (default
     /// `0o600`: a recording of a person's motion is theirs alone).
     pub mode: u32,
+    /// Channel names of the operator's then the robot's schema, stored in
+    /// each sample topic's metadata ([`CHANNELS_METADATA`]) and as the
+    /// fields of its side's schema ([`sample_schema`]); empty when unknown.
+    pub channel_names: [Vec<String>; 2],
+    /// The schema of the `/events` objects (none: schemaless JSON).
+    pub events_schema: Option<JsonSchema>,
+    /// The schema of the `/stats` objects.
+    pub stats_schema: Option<JsonSchema>,
+}
+
+/// A JSON Schema for a JSON topic: Foxglove reads the field names and types
+/// from it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct JsonSchema {
+    /// The schema record's name (the message type).
+    pub name: String,
+    /// The JSON Schema document.
+    pub schema: String,
 }
 
 impl Default for RecorderOptions {
@@ -47,6 +67,9 @@ impl Default for RecorderOptions {
             chunk_size: 1 << 20,
             flush_interval_ns: 1_000_000_000,
             mode: 0o600,
+            channel_names: [Vec::new(), Vec::new()],
+            events_schema: None,
+            stats_schema: None,
         }
     }
 }
@@ -54,10 +77,10 @@ impl Default for RecorderOptions {
 /// Writes a gateway recording in the tactile MCAP layout.
 ///
 /// Topics `/operator/in`, `/operator/out`, `/robot/in`, `/robot/out` carry
-/// [`Sample::to_le_bytes`] with message encoding [`SAMPLE_ENCODING`] and the
-/// schema record `tactile.Sample.v1` ([`SAMPLE_SCHEMA_ENCODING`], data
-/// [`SAMPLE_LAYOUT`]); `/events` and `/stats` carry JSON objects (encoding
-/// `json`, no schema). Message `log_time` is the gateway's clock;
+/// [`Sample::to_le_bytes`] with message encoding [`SAMPLE_ENCODING`] and
+/// their side's schema record ([`SAMPLE_SCHEMA_ENCODING`], from
+/// [`sample_schema`]: the channels named where the options name them); `/events` and `/stats` carry JSON objects (encoding
+/// `json`, with the [`JsonSchema`] given in the options or none). Message `log_time` is the gateway's clock;
 /// `publish_time` is the sample's `source_time_ns` (the log time for JSON).
 pub struct Recorder<W: Write + Seek = BufWriter<File>> {
     writer: mcap::Writer<W>,
@@ -139,30 +162,46 @@ impl<W: Write + Seek> Recorder<W> {
             .library(concat!("tactile-signal ", env!("CARGO_PKG_VERSION")))
             .create(writer)
             .map_err(mcap_err)?;
-        let schema = writer
-            .add_schema(
-                SAMPLE_TYPE_NAME,
-                SAMPLE_SCHEMA_ENCODING,
-                SAMPLE_LAYOUT.as_bytes(),
-            )
-            .map_err(mcap_err)?;
+        let mut schemas = [0u16; 2];
+        for side in Side::ALL {
+            let names = &options.channel_names[usize::from(side.as_u8())];
+            let schema = sample_schema(side, names);
+            schemas[usize::from(side.as_u8())] = writer
+                .add_schema(
+                    &schema.name,
+                    SAMPLE_SCHEMA_ENCODING,
+                    schema.definition.as_bytes(),
+                )
+                .map_err(mcap_err)?;
+        }
         let mut sample_channels = [0u16; 4];
         for topic in SampleTopic::ALL {
-            let metadata = BTreeMap::from([
+            let schema = schemas[usize::from(topic.side().as_u8())];
+            let mut metadata = BTreeMap::from([
                 ("side".to_owned(), topic.side().name().to_owned()),
                 ("sample-size".to_owned(), SAMPLE_SIZE.to_string()),
             ]);
+            let names = &options.channel_names[usize::from(topic.side().as_u8())];
+            if !names.is_empty() {
+                metadata.insert(CHANNELS_METADATA.to_owned(), names.join(","));
+            }
             sample_channels[topic.index()] = writer
                 .add_channel(schema, topic.topic(), SAMPLE_ENCODING, &metadata)
                 .map_err(mcap_err)?;
         }
-        let none = BTreeMap::new();
-        let events_channel = writer
-            .add_channel(0, EVENTS_TOPIC, JSON_ENCODING, &none)
-            .map_err(mcap_err)?;
-        let stats_channel = writer
-            .add_channel(0, STATS_TOPIC, JSON_ENCODING, &none)
-            .map_err(mcap_err)?;
+        let mut json_channel = |topic: &str, schema: &Option<JsonSchema>| {
+            let schema = match schema {
+                Some(s) => writer
+                    .add_schema(&s.name, JSON_SCHEMA_ENCODING, s.schema.as_bytes())
+                    .map_err(mcap_err)?,
+                None => 0,
+            };
+            writer
+                .add_channel(schema, topic, JSON_ENCODING, &BTreeMap::new())
+                .map_err(mcap_err)
+        };
+        let events_channel = json_channel(EVENTS_TOPIC, &options.events_schema)?;
+        let stats_channel = json_channel(STATS_TOPIC, &options.stats_schema)?;
         Ok(Recorder {
             writer,
             sample_channels,
