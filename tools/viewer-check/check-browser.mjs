@@ -1,5 +1,6 @@
 // Opens live.html in headless Chromium on a gateway's live view and prints
-// the page's report as JSON; exits 1 on any problem.
+// the page's report as JSON; exits 1 on any problem. Like check-live.mjs it
+// prints `subscribed` on standard error once the page has subscribed.
 //
 //   node tools/viewer-check/check-browser.mjs ws://127.0.0.1:8765 SECONDS
 //
@@ -83,16 +84,25 @@ const { result: session } = await call("Target.attachToTarget", {
   targetId: target.targetId,
   flatten: true,
 });
+let subscribed = false;
 for (;;) {
-  await new Promise((resolve) => setTimeout(resolve, 250));
+  await new Promise((resolve) => setTimeout(resolve, subscribed ? 250 : 20));
   const { result } = await call(
     "Runtime.evaluate",
-    { expression: "window.tactileReport ? JSON.stringify(window.tactileReport) : null" },
+    {
+      expression:
+        "JSON.stringify({ subscribed: !!window.tactileSubscribed, report: window.tactileReport ?? null })",
+    },
     session.sessionId,
   );
   const value = result?.result?.value;
-  if (value) {
-    const report = JSON.parse(value);
-    await done(report.errors.length === 0 ? 0 : 1, report);
+  if (!value) continue;
+  const state = JSON.parse(value);
+  if (state.subscribed && !subscribed) {
+    subscribed = true;
+    console.error("subscribed");
+  }
+  if (state.report) {
+    await done(state.report.errors.length === 0 ? 0 : 1, state.report);
   }
 }

@@ -5,7 +5,9 @@
 //   node tools/viewer-check/check-live.mjs ws://127.0.0.1:8765 SECONDS
 //
 // It stops when the server closes the connection, or after SECONDS at the
-// most, and reports how long it listened (`seconds`).
+// most, and reports how long it listened (`seconds`). It prints
+// `subscribed` on standard error once it has subscribed to the channels,
+// so that a test can start the stream after it.
 //
 // The client is @foxglove/ws-protocol's FoxgloveClient (the protocol
 // library of Foxglove's app) over `ws`; messages are decoded with
@@ -34,6 +36,7 @@ const client = new FoxgloveClient({ ws });
 const channels = new Map();
 const bySubscription = new Map();
 let serverName = null;
+let subscribed = false;
 const textDecoder = new TextDecoder();
 
 client.on("error", (e) => fail(`connection: ${e?.message ?? e}`));
@@ -60,6 +63,10 @@ client.on("advertise", (advertised) => {
       continue;
     }
     bySubscription.set(client.subscribe(channel.id), entry);
+  }
+  if (!subscribed) {
+    subscribed = true;
+    console.error("subscribed");
   }
 });
 client.on("message", ({ subscriptionId, timestamp, data }) => {

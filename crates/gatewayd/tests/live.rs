@@ -11,7 +11,7 @@ use std::net::TcpStream;
 use std::process::Command;
 
 use harness::stream::{SAMPLES, check_both_ways, impaired_args};
-use harness::viewer::{report, spawn_check, stalled_viewer, viewer_check};
+use harness::viewer::{LiveCheck, stalled_viewer, viewer_check};
 use harness::{Proc, Scene};
 
 const RATE_HZ: u64 = 50;
@@ -72,10 +72,10 @@ fn a_foxglove_client_decodes_every_live_channel_while_the_streams_arrive_exactly
 
     // And one that subscribes to everything, then stops reading.
     let stalled = stalled_viewer(addr);
-    let client = spawn_check(&checker, &[&url, LISTEN_AT_MOST_S], &[]);
+    let client = LiveCheck::start(&checker, &[&url, LISTEN_AT_MOST_S], &[]);
     let [mut robot, mut operator] = peers(&scene, &config);
     scene.finish(&mut [&mut robot, &mut operator], &mut [&mut gw]);
-    let (ok, report) = report(client);
+    let (ok, report) = client.report();
     drop(stalled);
     // The whole stream ran while the viewer listened.
     let seconds = report["seconds"].as_f64().unwrap();
@@ -155,14 +155,14 @@ fn a_headless_chromium_page_receives_every_live_channel() {
     }
     let scene = Scene::new("live-browser");
     let (config, mut gw, url) = live_gateway(&scene);
-    let browser = spawn_check(
+    let browser = LiveCheck::start(
         &checker,
         &[&url, LISTEN_AT_MOST_S],
         &[("CHROMIUM", &chromium)],
     );
     let [mut robot, mut operator] = peers(&scene, &config);
     scene.finish(&mut [&mut robot, &mut operator], &mut [&mut gw]);
-    let (ok, report) = report(browser);
+    let (ok, report) = browser.report();
     check_both_ways(&scene.dir);
     assert!(ok, "{report:#}");
     assert!(

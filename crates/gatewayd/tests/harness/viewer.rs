@@ -39,6 +39,69 @@ pub fn spawn_check(script: &Path, args: &[&str], env: &[(&str, &str)]) -> Child 
         .expect("run node")
 }
 
+/// A live view's client (check-live.mjs, check-browser.mjs) running
+/// beside the test, started once it has subscribed.
+pub struct LiveCheck {
+    child: Child,
+    stderr: std::thread::JoinHandle<String>,
+}
+
+/// How long a client may take to start and subscribe: Node.js or Chromium
+/// starting on a loaded machine.
+const SUBSCRIBE_WITHIN: std::time::Duration = std::time::Duration::from_secs(60);
+
+impl LiveCheck {
+    /// Starts `script` and waits until it prints `subscribed` on standard
+    /// error, so that a stream started next is seen whole.
+    pub fn start(script: &Path, args: &[&str], env: &[(&str, &str)]) -> LiveCheck {
+        use std::io::BufRead;
+        let mut child = spawn_check(script, args, env);
+        let stderr = child.stderr.take().expect("piped stderr");
+        let (tx, rx) = std::sync::mpsc::channel();
+        let stderr = std::thread::spawn(move || {
+            let mut text = String::new();
+            for line in std::io::BufReader::new(stderr).lines() {
+                let Ok(line) = line else { break };
+                if line == "subscribed" {
+                    let _ = tx.send(());
+                }
+                text.push_str(&line);
+                text.push('\n');
+            }
+            text
+        });
+        if rx.recv_timeout(SUBSCRIBE_WITHIN).is_err() {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("checker");
+            panic!(
+                "{} did not subscribe within {SUBSCRIBE_WITHIN:?}: {}\n{}",
+                script.display(),
+                String::from_utf8_lossy(&out.stdout),
+                stderr.join().unwrap_or_default()
+            );
+        }
+        LiveCheck { child, stderr }
+    }
+
+    /// Waits for the client to finish: its exit status and its JSON report.
+    pub fn report(self) -> (bool, Value) {
+        let out = self.child.wait_with_output().expect("node");
+        let stderr = self.stderr.join().unwrap_or_default();
+        parse_report(&out, &stderr)
+    }
+}
+
+/// The report a checker printed, or a panic with what it said instead.
+fn parse_report(out: &std::process::Output, stderr: &str) -> (bool, Value) {
+    let report = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "no report ({e}): {}\n{stderr}",
+            String::from_utf8_lossy(&out.stdout),
+        )
+    });
+    (out.status.success(), report)
+}
+
 /// Runs a checker: its exit status and its JSON report.
 pub fn run_check(script: &Path, args: &[&str]) -> (bool, Value) {
     report(spawn_check(script, args, &[]))
@@ -47,14 +110,7 @@ pub fn run_check(script: &Path, args: &[&str]) -> (bool, Value) {
 /// Waits for a checker: its exit status and its JSON report.
 pub fn report(child: Child) -> (bool, Value) {
     let out = child.wait_with_output().expect("node");
-    let report = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "no report ({e}): {}\n{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        )
-    });
-    (out.status.success(), report)
+    parse_report(&out, &String::from_utf8_lossy(&out.stderr))
 }
 
 /// A viewer that subscribes to every channel of the live view at `addr`
