@@ -64,7 +64,8 @@ pub struct EventRecord {
     /// The leading predictor.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub predictor: Option<String>,
-    /// The publisher now sending.
+    /// The publisher now sending: an iceoryx2 publisher id, or
+    /// `zenoh:<session id>` for the other site's gateway.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub publisher: Option<String>,
     /// The publisher before it.

@@ -3,7 +3,6 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -24,7 +23,7 @@ use crate::link::LinkError;
 use crate::live::{LiveError, LiveView};
 use crate::metrics::{GatewayCounters, PrometheusEndpoint, StatsMessage, StatsSnapshot};
 use crate::observers::Observers;
-use crate::ports::Ports;
+use crate::ports::{Ports, PublisherId};
 use crate::predictors::ChainError;
 use crate::record::{RecordError, SampleTopic, SessionRecorder};
 
@@ -103,7 +102,7 @@ struct State {
     publish_errors: [u64; 2],
     reload_failures: u64,
     recorder_failure_seen: bool,
-    publishers: [Option<UniquePublisherId>; 2],
+    publishers: [Option<PublisherId>; 2],
     publisher_changes: [u64; 2],
     stale_nodes_cleaned: u64,
     service: ServiceManager,
@@ -315,9 +314,7 @@ impl State {
                 return Ok(false);
             };
             let now = monotonic_ns();
-            if let Some(publisher) = publisher {
-                self.note_publisher(index, publisher, now);
-            }
+            self.note_publisher(index, publisher, now);
             let wall = self.wall(now);
             match self.sink(ports, index) {
                 Some((dir, mut sink)) => {
@@ -337,12 +334,13 @@ impl State {
         Ok(true)
     }
 
-    /// Tracks the iceoryx2 publisher of input `index`: the first, then
-    /// every change (a restarted peer, or a second publisher interleaving),
+    /// Tracks the publisher of input `index` (on iceoryx2 or across the
+    /// link): the first, then every change (a restarted peer or site, or a
+    /// second publisher interleaving),
     /// counted each time, logged and recorded on /events at the first and
     /// at powers of two, so that two publishers alternating cannot flood
     /// the log.
-    fn note_publisher(&mut self, index: usize, publisher: UniquePublisherId, now: u64) {
+    fn note_publisher(&mut self, index: usize, publisher: PublisherId, now: u64) {
         let known = &mut self.publishers[index];
         if *known == Some(publisher) {
             return;
@@ -354,7 +352,7 @@ impl State {
         }
         if previous.is_none() || changes.is_power_of_two() {
             let side = SIDES[index].name();
-            let id = publisher.value().to_string();
+            let id = publisher.to_string();
             if previous.is_some() {
                 tracing::warn!(
                     side,
@@ -365,7 +363,7 @@ impl State {
             }
             let event = EventRecord {
                 publisher: Some(id),
-                previous: previous.map(|p| p.value().to_string()),
+                previous: previous.map(|p| p.to_string()),
                 changes: Some(*changes),
                 ..EventRecord::new(EventKind::InputPublisher, SIDES[index], self.wall(now))
             };

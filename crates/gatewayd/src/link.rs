@@ -8,8 +8,14 @@
 //!
 //! On the wire a sample is its 288 little-endian bytes
 //! ([`Sample::to_le_bytes`]), encoding `application/octet-stream;tactile.Sample.v1`.
-//! A payload of any other length or encoding is rejected and counted;
-//! the direction validates the rest as it validates an iceoryx2 sample.
+//! Its attachment names the sending gateway's Zenoh session (its id as
+//! text, as that gateway logs it at "link open"), so that a second
+//! publisher on the key is told apart and counted as one on iceoryx2 is
+//! (`publisher_changes`). A payload of any other length or encoding, or
+//! without that attachment, is rejected and counted; the direction
+//! validates the rest as it validates an iceoryx2 sample. The attachment is
+//! an identity, not a credential: only mutual TLS keeps strangers off a
+//! link.
 //!
 //! The two hosts' clocks need not agree. Deadlines come from this host's
 //! monotonic clock at arrival (the direction learns the arrival schedule
@@ -28,7 +34,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 
 use zenoh::Wait;
-use zenoh::bytes::Encoding;
+use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
@@ -74,6 +80,49 @@ fn sample_encoding() -> Encoding {
     Encoding::APPLICATION_OCTET_STREAM.with_schema(SAMPLE_TYPE_NAME)
 }
 
+/// The Zenoh session that published a sample: its id as text, 1 to 32
+/// lowercase hex digits (a Zenoh id is at most 16 bytes).
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct RemoteId {
+    digits: [u8; 32],
+    len: u8,
+}
+
+impl RemoteId {
+    /// The id an attachment carries; `None` for anything but 1 to 32
+    /// lowercase hex digits.
+    pub fn parse(bytes: &[u8]) -> Option<RemoteId> {
+        let valid = |b: &u8| b.is_ascii_digit() || (b'a'..=b'f').contains(b);
+        if bytes.is_empty() || bytes.len() > 32 || !bytes.iter().all(valid) {
+            return None;
+        }
+        let mut digits = [0; 32];
+        digits[..bytes.len()].copy_from_slice(bytes);
+        Some(RemoteId {
+            digits,
+            len: bytes.len() as u8,
+        })
+    }
+
+    /// The id as Zenoh prints it.
+    pub fn as_str(&self) -> &str {
+        // Checked to be ASCII hex digits by `parse`.
+        std::str::from_utf8(&self.digits[..usize::from(self.len)]).unwrap_or("?")
+    }
+}
+
+impl std::fmt::Display for RemoteId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::fmt::Debug for RemoteId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "RemoteId({})", self.as_str())
+    }
+}
+
 /// Counters written by Zenoh's receiving thread.
 #[derive(Debug, Default)]
 struct Inbound {
@@ -86,10 +135,12 @@ struct Inbound {
 /// local one, and presence both ways.
 pub struct Link {
     remote: Side,
-    queue: Receiver<Sample>,
+    queue: Receiver<(Sample, RemoteId)>,
     wakeup: Arc<Wakeup>,
     inbound: Arc<Inbound>,
     relay: Publisher<'static>,
+    /// This session's id, the attachment of every relayed sample.
+    relay_id: ZBytes,
     relayed: Cell<u64>,
     relay_errors: Cell<u64>,
     consumer_key: String,
@@ -187,6 +238,7 @@ impl Link {
             wakeup,
             inbound,
             relay,
+            relay_id: ZBytes::from(session.zid().to_string()),
             relayed: Cell::new(0),
             relay_errors: Cell::new(0),
             consumer_key: config.consumer_key(remote),
@@ -203,8 +255,9 @@ impl Link {
         self.remote
     }
 
-    /// The next sample from the other site, in arrival order.
-    pub fn receive(&self) -> Option<Sample> {
+    /// The next sample from the other site, in arrival order, and the
+    /// session that published it.
+    pub fn receive(&self) -> Option<(Sample, RemoteId)> {
         self.queue.try_recv().ok()
     }
 
@@ -216,7 +269,8 @@ impl Link {
     /// Sends a local sample to the other site. A refusal is counted, never
     /// waited on: the other site substitutes what does not arrive.
     pub fn relay(&self, sample: &Sample) {
-        match self.relay.put(sample.to_le_bytes()).wait() {
+        let put = self.relay.put(sample.to_le_bytes());
+        match put.attachment(self.relay_id.clone()).wait() {
             Ok(()) => self.relayed.set(self.relayed.get() + 1),
             Err(e) => {
                 let errors = self.relay_errors.get() + 1;
@@ -271,13 +325,19 @@ impl Link {
 /// blocks: a full queue drops the newest sample and counts it.
 fn receive(
     sample: &zenoh::sample::Sample,
-    queue: &SyncSender<Sample>,
+    queue: &SyncSender<(Sample, RemoteId)>,
     wakeup: &Wakeup,
     counters: &Inbound,
 ) {
     let expected = sample.encoding() == &sample_encoding();
     let decoded = expected
-        .then(|| Sample::from_le_bytes(&sample.payload().to_bytes()).ok())
+        .then(|| {
+            let from = RemoteId::parse(&sample.attachment()?.to_bytes())?;
+            Some((
+                Sample::from_le_bytes(&sample.payload().to_bytes()).ok()?,
+                from,
+            ))
+        })
         .flatten();
     let Some(decoded) = decoded else {
         counters.rejected.fetch_add(1, Ordering::Relaxed);
@@ -293,5 +353,32 @@ fn receive(
         }
         // The gateway is shutting down.
         Err(TrySendError::Disconnected(_)) => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RemoteId;
+
+    #[test]
+    fn a_remote_id_is_one_to_32_lowercase_hex_digits() {
+        let id = RemoteId::parse(b"1f0a").expect("valid");
+        assert_eq!(id.to_string(), "1f0a");
+        assert_eq!(
+            RemoteId::parse(&[b'f'; 32]).map(|i| i.as_str().len()),
+            Some(32)
+        );
+        for bad in [
+            &b""[..],
+            &[b'a'; 33],
+            b"1F0A",
+            b"xyz",
+            b"12 4",
+            b"\xff\xfe",
+            b"0x12",
+        ] {
+            assert!(RemoteId::parse(bad).is_none(), "{bad:?}");
+        }
+        assert_ne!(RemoteId::parse(b"1f"), RemoteId::parse(b"01f"));
     }
 }

@@ -16,12 +16,29 @@ use iceoryx2::prelude::*;
 use crate::config::Config;
 use crate::gateway::GatewayError;
 use crate::ipc::{IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender};
-use crate::link::Link;
+use crate::link::{Link, RemoteId};
 use crate::metrics::LinkCounters;
 use crate::wakeup::Wakeup;
 use tactile_signal::{Sample, Side};
 
 const SIDES: [Side; 2] = [Side::Operator, Side::Robot];
+
+/// Who published an input sample: an iceoryx2 publisher on this host, or
+/// the Zenoh session of a gateway at the other site.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum PublisherId {
+    Local(UniquePublisherId),
+    Remote(RemoteId),
+}
+
+impl std::fmt::Display for PublisherId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PublisherId::Local(p) => write!(f, "{}", p.value()),
+            PublisherId::Remote(z) => write!(f, "zenoh:{z}"),
+        }
+    }
+}
 
 /// Every port of the gateway, indexed operator then robot.
 pub(crate) struct Ports {
@@ -77,15 +94,11 @@ impl Ports {
         })
     }
 
-    /// The next sample of input `index`, and its iceoryx2 publisher (none
-    /// for a sample from the link).
-    pub(crate) fn receive(
-        &self,
-        index: usize,
-    ) -> Result<Option<(Sample, Option<UniquePublisherId>)>, IpcError> {
+    /// The next sample of input `index`, and who published it.
+    pub(crate) fn receive(&self, index: usize) -> Result<Option<(Sample, PublisherId)>, IpcError> {
         match (&self.inputs[index], &self.link) {
-            (Some(rx), _) => Ok(rx.receive_from()?.map(|(s, p)| (s, Some(p)))),
-            (None, Some(link)) => Ok(link.receive().map(|s| (s, None))),
+            (Some(rx), _) => Ok(rx.receive_from()?.map(|(s, p)| (s, PublisherId::Local(p)))),
+            (None, Some(link)) => Ok(link.receive().map(|(s, p)| (s, PublisherId::Remote(p)))),
             (None, None) => Ok(None),
         }
     }

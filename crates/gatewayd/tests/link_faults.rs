@@ -24,6 +24,10 @@ const HELD: u32 = 4;
 /// The harness config's force limit and the paper schema's force channels.
 const FORCE_LIMIT: f64 = 20.0;
 
+/// The Zenoh session ids the test's publishers attach (a gateway attaches its own).
+const ATTACKER: &str = "a1";
+const IMPOSTOR: &str = "b2";
+
 /// Every row finite and inside the force envelope, sequences increasing.
 fn check_safe_and_ordered(what: &str, rows: &[Row]) {
     check_ordered(what, rows);
@@ -95,10 +99,22 @@ fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+    // A sample as the gateway relays one: its session's id attached.
+    let attack = |s: &Sample| {
+        attacker
+            .put(s.to_le_bytes().to_vec())
+            .attachment(ATTACKER)
+            .wait()
+            .expect("put")
+    };
     // Wrong lengths under the right encoding; the right length under another.
     for len in [0usize, 1, 287, 289, 4096] {
         for _ in 0..20 {
-            attacker.put(vec![0xA5u8; len]).wait().expect("put");
+            attacker
+                .put(vec![0xA5u8; len])
+                .attachment(ATTACKER)
+                .wait()
+                .expect("put");
         }
     }
     let other = session
@@ -109,7 +125,26 @@ fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot
         .expect("publisher");
     let valid = Sample::real(Side::Operator, 0, 0, &[0.1; 9]).expect("sample");
     for _ in 0..100 {
-        other.put(valid.to_le_bytes().to_vec()).wait().expect("put");
+        other
+            .put(valid.to_le_bytes().to_vec())
+            .attachment(ATTACKER)
+            .wait()
+            .expect("put");
+    }
+    // The right length and encoding without the sender's session id, or
+    // with one that is not a Zenoh id.
+    let long = "a".repeat(33);
+    let no_id = [None, Some(""), Some("NOT-HEX"), Some(long.as_str())];
+    for id in no_id {
+        for _ in 0..10 {
+            let put = attacker.put(valid.to_le_bytes().to_vec());
+            match id {
+                Some(id) => put.attachment(id.as_bytes().to_vec()),
+                None => put,
+            }
+            .wait()
+            .expect("put");
+        }
     }
     // Valid length and encoding, hostile content: the direction's own
     // validation rejects each (NaN, infinity, beyond the envelope, the
@@ -131,14 +166,27 @@ fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot
     hostile.extend([wrong_side, beyond, version]);
     for s in &hostile {
         for _ in 0..10 {
-            attacker.put(s.to_le_bytes().to_vec()).wait().expect("put");
+            attack(s);
         }
     }
+    // A second publisher on the key, interleaving with the first: each
+    // switch is counted (the samples themselves are duplicates of sample 0).
+    std::thread::sleep(Duration::from_millis(200));
+    for i in 0..20 {
+        let id = if i % 2 == 0 { IMPOSTOR } else { ATTACKER };
+        attacker
+            .put(valid.to_le_bytes().to_vec())
+            .attachment(id)
+            .wait()
+            .expect("put");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(200));
     // A flood: 30,000 valid samples as fast as the link takes them.
     let flood = 30_000u64;
     for seq in 1..=flood {
         let s = Sample::real(Side::Operator, seq, seq * 1_000_000, &[0.1; 9]).expect("sample");
-        attacker.put(s.to_le_bytes().to_vec()).wait().expect("put");
+        attack(&s);
     }
     robot.wait_success(&scene);
     drop((attacker, other));
@@ -148,12 +196,15 @@ fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot
 
     let stats = site_stats(&scene, "robot-site");
     let link = stats.gateway.link;
-    assert_eq!(link.rejected, 200, "{link:?}");
+    assert_eq!(link.rejected, 240, "{link:?}");
     assert!(
         link.dropped > 0,
         "a flood of {flood} into a queue of 64: {link:?}"
     );
-    assert_eq!(link.received + link.dropped, flood + 60, "{link:?}");
+    assert_eq!(link.received + link.dropped, flood + 80, "{link:?}");
+    // Twenty switches between the two, unless the queue dropped some of them.
+    let changes = stats.gateway.publisher_changes[0];
+    assert!((10..=20).contains(&changes), "{changes} publisher changes");
     let operator = &stats.directions[0].counters;
     assert!(operator.malformed_total() >= 50, "{operator:?}");
     let rows = read_rows(&scene.dir.join("robot_rx.npy"));
@@ -320,6 +371,8 @@ fn a_cut_link_holds_the_stream_and_it_resumes_when_the_link_returns() {
     check_held_then_resumed("robot", &robot_rx);
     check_held_then_resumed("operator", &operator_rx);
     check_robot_site_held(&stats);
+    // The same session on both sides of the cut: one publisher throughout.
+    assert_eq!(stats.gateway.publisher_changes, [0, 0]);
 }
 
 /// Kills one site's gateway (SIGKILL: no clean shutdown, stale shared
@@ -341,6 +394,8 @@ fn the_operator_sites_gateway_killed_and_restarted_is_rejoined() {
     check_held_then_resumed("robot", &robot_rx);
     check_gap_then_resumed("operator", &operator_rx);
     check_robot_site_held(&stats);
+    // The restarted site opened a new Zenoh session: a new publisher, once.
+    assert_eq!(stats.gateway.publisher_changes, [1, 0]);
 }
 
 /// The listening site: the operator's site reconnects to the new one.
