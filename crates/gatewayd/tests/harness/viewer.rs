@@ -27,8 +27,8 @@ pub fn viewer_check(script: &str) -> Option<PathBuf> {
     None
 }
 
-/// Starts a checker that runs while the test goes on (a live view's client).
-pub fn spawn_check(script: &Path, args: &[&str], env: &[(&str, &str)]) -> Child {
+/// Starts a checker, its output piped ([`run_check`], [`LiveCheck`]).
+fn spawn_check(script: &Path, args: &[&str], env: &[(&str, &str)]) -> Child {
     Command::new("node")
         .arg(script)
         .args(args)
