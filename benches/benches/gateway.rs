@@ -120,61 +120,83 @@ fn pass_through(c: &mut Criterion) {
 }
 
 /// Operator -> robot across two sites: into the operator site's gateway
-/// (iceoryx2), its relay onto Zenoh over TCP on loopback, the robot site's
-/// gateway, out to the robot (iceoryx2); against one gateway on one host,
-/// single samples interleaved in the same run (event mode: two spinning
-/// gateways and a spinning client would be three busy threads on 2 cores).
+/// (iceoryx2), its relay onto Zenoh on loopback (TCP, and UDP on Zenoh's
+/// low-latency transport), the robot site's gateway, out to the robot
+/// (iceoryx2); against one gateway on one host, single samples interleaved
+/// in the same run (event mode: two spinning gateways and a spinning client
+/// would be three busy threads on 2 cores).
 fn over_link(_c: &mut Criterion) {
     let prefix = format!("bench{}-link", std::process::id());
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("port")
-        .port();
-    let site = |name: &str, remote: &str, listen: &str, connect: &str| {
-        let mut text = config_text(&format!("{prefix}-{name}"), "event", linear, "");
-        text.push_str(&format!(
-            "[link]\nremote = \"{remote}\"\nlisten = [{listen}]\nconnect = [{connect}]\n\
-             operator-key = \"{prefix}/operator\"\nrobot-key = \"{prefix}/robot\"\n"
-        ));
-        parse(&text)
-    };
-    let endpoint = format!("\"tcp/127.0.0.1:{port}\"");
-    let robot_site = Forwarder::gateway(site("rb", "operator", &endpoint, ""));
-    let operator_site = Forwarder::gateway(site("op", "robot", "", &endpoint));
-    let local = Forwarder::gateway(config(&format!("{prefix}-local"), "event"));
     let (node, _, _) = tactile_gatewayd::create_node(&format!("{prefix}-client")).expect("node");
-    let via_link = Client::new(
-        &node,
-        &format!("{prefix}-op/operator/in"),
-        &format!("{prefix}-rb/operator/out"),
-    );
+    // The two sites' gateways of one link, and the client through them.
+    let pair = |tag: &str, endpoint: &str, low_latency: bool| {
+        let site = |name: &str, remote: &str, listen: &str, connect: &str| {
+            let mut text = config_text(&format!("{prefix}-{tag}{name}"), "event", linear, "");
+            text.push_str(&format!(
+                "[link]\nremote = \"{remote}\"\nlisten = [{listen}]\nconnect = [{connect}]\n\
+                 operator-key = \"{prefix}/{tag}/operator\"\nrobot-key = \"{prefix}/{tag}/robot\"\n\
+                 low-latency = {low_latency}\n"
+            ));
+            parse(&text)
+        };
+        let endpoint = format!("\"{endpoint}\"");
+        let sites = [
+            Forwarder::gateway(site("rb", "operator", &endpoint, "")),
+            Forwarder::gateway(site("op", "robot", "", &endpoint)),
+        ];
+        let client = Client::new(
+            &node,
+            &format!("{prefix}-{tag}op/operator/in"),
+            &format!("{prefix}-{tag}rb/operator/out"),
+        );
+        client.warm();
+        (sites, client)
+    };
+    let port = |proto: &str| {
+        if proto == "udp" {
+            std::net::UdpSocket::bind("127.0.0.1:0").and_then(|s| s.local_addr())
+        } else {
+            std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr())
+        }
+        .expect("port")
+        .port()
+    };
+    let (tcp_sites, via_tcp) = pair("tcp", &format!("tcp/127.0.0.1:{}", port("tcp")), false);
+    let (udp_sites, via_udp) = pair("udp", &format!("udp/127.0.0.1:{}", port("udp")), true);
+    let local = Forwarder::gateway(config(&format!("{prefix}-local"), "event"));
     let via_local = Client::new(
         &node,
         &format!("{prefix}-local/operator/in"),
         &format!("{prefix}-local/operator/out"),
     );
-    via_link.warm();
     via_local.warm();
-    let mut hl = Histogram::<u64>::new(3).expect("hist");
+    let mut ht = Histogram::<u64>::new(3).expect("hist");
+    let mut hu = Histogram::<u64>::new(3).expect("hist");
     let mut hg = Histogram::<u64>::new(3).expect("hist");
     for _ in 0..ROUND_TRIPS / 2 {
-        record_round_trips(&via_link, &mut hl, 1);
+        record_round_trips(&via_tcp, &mut ht, 1);
+        record_round_trips(&via_udp, &mut hu, 1);
         record_round_trips(&via_local, &mut hg, 1);
     }
-    let (l50, l99) = percentiles(
-        "[event] operator -> robot over the link (two gateways, Zenoh/TCP)",
-        &hl,
-    );
     let (g50, g99) = percentiles(
-        "[event] operator -> robot on one host (one gateway)          ",
+        "[event] operator -> robot on one host (one gateway)                             ",
         &hg,
     );
-    println!(
-        "[event] the link adds: p50 {:.2} us  p99 {:.2} us",
-        l50 - g50,
-        l99 - g99
-    );
-    for f in [local, operator_site, robot_site] {
+    for (label, h) in [
+        ("Zenoh/TCP", &ht),
+        ("Zenoh/UDP, low-latency transport", &hu),
+    ] {
+        let (l50, l99) = percentiles(
+            &format!("[event] operator -> robot over the link (two gateways, {label:<33})"),
+            h,
+        );
+        println!(
+            "[event] the link ({label}) adds: p50 {:.2} us  p99 {:.2} us",
+            l50 - g50,
+            l99 - g99
+        );
+    }
+    for f in [local].into_iter().chain(tcp_sites).chain(udp_sites) {
         f.finish();
     }
 }
@@ -470,6 +492,9 @@ fn resident_memory(_c: &mut Criterion) {
 type Target = fn(&mut Criterion);
 
 fn main() {
+    // The gateway's own Zenoh runtime (gatewayd's main asks for it the same
+    // way). SAFETY: the first statement of main; no other thread exists yet.
+    unsafe { tactile_gatewayd::ask_for_one_zenoh_worker() };
     // `cargo bench --bench gateway -- missed` runs the targets whose name
     // holds `missed` (criterion's own filter sees only the criterion
     // benchmarks, and most targets here print their figures instead).

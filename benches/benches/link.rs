@@ -3,10 +3,12 @@
 //!
 //! **The hop.** Round trips between this process and an echo process (this
 //! same binary, re-executed), over a raw UDP socket pair and over Zenoh
-//! (TCP, UDP and QUIC with mutual TLS, peer mode, loopback), in event mode (the
+//! (TCP, UDP and QUIC with mutual TLS, and UDP on Zenoh's low-latency
+//! transport, `link.low-latency`; peer mode, loopback), in event mode (the
 //! receiver sleeps until the sample arrives) and spin mode (it polls). The
-//! Zenoh side receives as the gateway does: Zenoh's callback queues the
-//! sample and the waiting thread takes it. Both paths run in alternating
+//! Zenoh side runs as the gateway does: on one Zenoh worker thread
+//! ([`tactile_gatewayd::ZENOH_RUNTIME`]), Zenoh's callback queuing the sample
+//! and the waiting thread taking it. Both paths run in alternating
 //! phases of the same run; the added latency per hop is half the
 //! difference of the round trips.
 //!
@@ -38,12 +40,29 @@ const CERTS: &str = "TACTILE_LINK_CERTS";
 const ROUND_TRIPS: usize = 10_000;
 const PHASES: usize = 5;
 const PAYLOAD: usize = 288;
+/// The echo's name of Zenoh's low-latency transport.
+const LOW_LATENCY: &str = "low-latency";
+
+/// The Zenoh paths: name, protocol, low-latency transport.
+const ZENOH_PATHS: [(&str, &str, bool); 4] = [
+    ("tcp", "tcp", false),
+    ("udp", "udp", false),
+    ("quic", "quic", false),
+    ("udp-low-latency", "udp", true),
+];
 
 /// How the receiving end waits.
 #[derive(Clone, Copy, PartialEq)]
 enum Receive {
+    /// A thread sleeps on Zenoh's callback's queue, as the gateway's loop
+    /// does.
     Event,
+    /// A thread polls that queue.
     Spin,
+    /// Zenoh's callback is the receiver: the echo answers from it and the
+    /// bench's clock stops in it. The hop Zenoh itself adds, without the
+    /// hand-over to a thread of the application's (raw UDP as in event).
+    Callback,
 }
 
 impl Receive {
@@ -51,14 +70,26 @@ impl Receive {
         match self {
             Receive::Event => "event",
             Receive::Spin => "spin",
+            Receive::Callback => "callback",
+        }
+    }
+
+    fn parse(name: &str) -> Receive {
+        match name {
+            "spin" => Receive::Spin,
+            "callback" => Receive::Callback,
+            _ => Receive::Event,
         }
     }
 }
 
+/// A message as Zenoh's callback queued it, and when.
+type Arrival = (Vec<u8>, Instant);
+
 /// Waits for the next queued message, sleeping or polling.
-fn take(rx: &Receiver<Vec<u8>>, wait: Receive) -> Vec<u8> {
+fn take(rx: &Receiver<Arrival>, wait: Receive) -> Arrival {
     match wait {
-        Receive::Event => rx.recv().expect("queue"),
+        Receive::Event | Receive::Callback => rx.recv().expect("queue"),
         Receive::Spin => loop {
             if let Ok(m) = rx.try_recv() {
                 return m;
@@ -93,7 +124,12 @@ fn tls(dir: &std::path::Path, site: &str) -> TlsConfig {
 
 /// A session with the gateway's own settings (`LinkConfig::zenoh_config`);
 /// a `quic/` endpoint presents `site`'s certificate from `$TACTILE_LINK_CERTS`.
-fn zenoh_session(listen: &[String], connect: &[String], site: &str) -> zenoh::Session {
+fn zenoh_session(
+    listen: &[String],
+    connect: &[String],
+    site: &str,
+    low_latency: bool,
+) -> zenoh::Session {
     let quic = listen.iter().chain(connect).any(|e| e.starts_with("quic/"));
     let link = LinkConfig {
         remote: Side::Operator,
@@ -104,9 +140,21 @@ fn zenoh_session(listen: &[String], connect: &[String], site: &str) -> zenoh::Se
         robot_key: "bench/pong".into(),
         queue_capacity: 1024,
         tls: quic.then(|| tls(cert_dir(), site)),
+        low_latency,
     };
     let config = link.zenoh_config().expect("zenoh config");
     zenoh::open(config).wait().expect("zenoh session")
+}
+
+/// A publisher on `key` as the gateway's link declares it.
+fn relay_publisher(session: &zenoh::Session, key: &str) -> zenoh::pubsub::Publisher<'static> {
+    session
+        .declare_publisher(key.to_owned())
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .priority(zenoh::qos::Priority::RealTime)
+        .express(true)
+        .wait()
+        .expect("publisher")
 }
 
 /// A publisher on `put` and a queue fed by a subscriber on `sub`, as the
@@ -118,20 +166,14 @@ fn zenoh_ends(
 ) -> (
     zenoh::pubsub::Publisher<'static>,
     zenoh::pubsub::Subscriber<()>,
-    Receiver<Vec<u8>>,
+    Receiver<Arrival>,
 ) {
-    let publisher = session
-        .declare_publisher(put.to_owned())
-        .congestion_control(zenoh::qos::CongestionControl::Drop)
-        .priority(zenoh::qos::Priority::RealTime)
-        .express(true)
-        .wait()
-        .expect("publisher");
+    let publisher = relay_publisher(session, put);
     let (tx, rx) = sync_channel(1024);
     let subscriber = session
         .declare_subscriber(sub.to_owned())
         .callback(move |s| {
-            let _ = tx.try_send(s.payload().to_bytes().into_owned());
+            let _ = tx.try_send((s.payload().to_bytes().into_owned(), Instant::now()));
         })
         .wait()
         .expect("subscriber");
@@ -139,14 +181,10 @@ fn zenoh_ends(
 }
 
 /// The echo process: `udp:<wait>:<own port>:<bench port>` or
-/// `zenoh:<wait>:<endpoint>`; answers until killed.
+/// `zenoh:<wait>:<transport>:<endpoint>`; answers until killed.
 fn echo(spec: &str) {
     let parts: Vec<&str> = spec.split(':').collect();
-    let wait = if parts[1] == "spin" {
-        Receive::Spin
-    } else {
-        Receive::Event
-    };
+    let wait = Receive::parse(parts[1]);
     if parts[0] == "udp" {
         let socket =
             UdpSocket::bind(("127.0.0.1", parts[2].parse::<u16>().expect("port"))).expect("bind");
@@ -162,11 +200,23 @@ fn echo(spec: &str) {
             }
         }
     } else {
-        let endpoint = parts[2..].join(":");
-        let session = zenoh_session(&[], &[endpoint], "operator-site");
+        let endpoint = parts[3..].join(":");
+        let low_latency = parts[2] == LOW_LATENCY;
+        let session = zenoh_session(&[], &[endpoint], "operator-site", low_latency);
+        if wait == Receive::Callback {
+            let publisher = relay_publisher(&session, "bench/pong");
+            let _answering = session
+                .declare_subscriber("bench/ping")
+                .callback(move |s| publisher.put(s.payload().clone()).wait().expect("put"))
+                .wait()
+                .expect("subscriber");
+            loop {
+                std::thread::park();
+            }
+        }
         let (publisher, _subscriber, rx) = zenoh_ends(&session, "bench/pong", "bench/ping");
         loop {
-            let m = take(&rx, wait);
+            let (m, _) = take(&rx, wait);
             publisher.put(m).wait().expect("put");
         }
     }
@@ -274,18 +324,24 @@ impl Path for UdpPath {
 struct ZenohPath {
     publisher: zenoh::pubsub::Publisher<'static>,
     _subscriber: zenoh::pubsub::Subscriber<()>,
-    rx: Receiver<Vec<u8>>,
+    rx: Receiver<Arrival>,
     wait: Receive,
     _session: zenoh::Session,
     _echo: Child,
 }
 
 impl ZenohPath {
-    fn new(proto: &str, wait: Receive) -> ZenohPath {
+    fn new(proto: &str, low_latency: bool, wait: Receive) -> ZenohPath {
         let endpoint = format!("{proto}/127.0.0.1:{}", free_port());
-        let session = zenoh_session(std::slice::from_ref(&endpoint), &[], "robot-site");
+        let session = zenoh_session(
+            std::slice::from_ref(&endpoint),
+            &[],
+            "robot-site",
+            low_latency,
+        );
         let (publisher, subscriber, rx) = zenoh_ends(&session, "bench/ping", "bench/pong");
-        let echo = spawn_echo(&format!("zenoh:{}:{endpoint}", wait.name()));
+        let transport = if low_latency { LOW_LATENCY } else { "default" };
+        let echo = spawn_echo(&format!("zenoh:{}:{transport}:{endpoint}", wait.name()));
         let start = Instant::now();
         loop {
             publisher.put(vec![0u8; PAYLOAD]).wait().expect("put");
@@ -316,9 +372,14 @@ impl Path for ZenohPath {
         let t0 = Instant::now();
         self.publisher.put(payload).wait().expect("put");
         loop {
-            let m = take(&self.rx, self.wait);
+            let (m, at) = take(&self.rx, self.wait);
             if m.len() >= 8 && m[..8] == seq.to_le_bytes() {
-                return t0.elapsed().as_nanos() as u64;
+                let end = if self.wait == Receive::Callback {
+                    at
+                } else {
+                    Instant::now()
+                };
+                return (end - t0).as_nanos() as u64;
             }
         }
     }
@@ -330,10 +391,10 @@ fn us(h: &Histogram<u64>, q: f64) -> f64 {
 
 /// The hop: raw UDP and Zenoh round trips in alternating phases.
 fn hop(c: &mut Criterion) {
-    for wait in [Receive::Event, Receive::Spin] {
-        for proto in ["tcp", "udp", "quic"] {
+    for wait in [Receive::Event, Receive::Spin, Receive::Callback] {
+        for (name, proto, low_latency) in ZENOH_PATHS {
             let mut raw = UdpPath::new(wait);
-            let mut zenoh = ZenohPath::new(proto, wait);
+            let mut zenoh = ZenohPath::new(proto, low_latency, wait);
             let mut hr = Histogram::<u64>::new(3).expect("hist");
             let mut hz = Histogram::<u64>::new(3).expect("hist");
             let mut seq = 1u64;
@@ -348,7 +409,7 @@ fn hop(c: &mut Criterion) {
                     }
                 }
             }
-            let label = format!("[{}] zenoh/{proto}", wait.name());
+            let label = format!("[{}] zenoh/{name}", wait.name());
             println!(
                 "{label}: round trip p50 {:.1} us p99 {:.1} us; raw UDP p50 {:.1} us p99 {:.1} us; \
                  added per hop p50 {:.1} us p99 {:.1} us (targets 30 / 100) (n = {} each)",
@@ -360,7 +421,7 @@ fn hop(c: &mut Criterion) {
                 (us(&hz, 0.99) - us(&hr, 0.99)) / 2.0,
                 hz.len()
             );
-            let mut group = c.benchmark_group(format!("link_hop_{}_{proto}", wait.name()));
+            let mut group = c.benchmark_group(format!("link_hop_{}_{name}", wait.name()));
             for (name, path) in [
                 ("raw_udp_round_trip", &mut raw as &mut dyn Path),
                 ("zenoh_round_trip", &mut zenoh),
@@ -388,6 +449,8 @@ criterion_group! {
 }
 
 fn main() {
+    // SAFETY: the first statement of main; no other thread exists yet.
+    unsafe { tactile_gatewayd::ask_for_one_zenoh_worker() };
     if let Ok(spec) = std::env::var(ECHO) {
         echo(&spec);
         return;

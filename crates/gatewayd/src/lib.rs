@@ -97,7 +97,9 @@
 // Only three modules speak to the kernel directly: the clock (clock_gettime
 // and a timerfd) and the wake-up (an eventfd), which no maintained crate
 // offers as iceoryx2 WaitSet sources, and the realtime settings (affinity,
-// SCHED_FIFO, mlockall); everything else stays safe Rust.
+// SCHED_FIFO, mlockall); everything else stays safe Rust, but for one
+// function that writes the environment before threads exist
+// ([`ask_for_one_zenoh_worker`]).
 #![deny(unsafe_code)]
 
 #[allow(unsafe_code)]
@@ -146,7 +148,7 @@ pub use ipc::{
     IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
 };
 pub use layout::foxglove_layout;
-pub use link::{Link, LinkError};
+pub use link::{Link, LinkError, ZENOH_RUNTIME, ask_for_one_zenoh_worker, check_zenoh_runtime};
 pub use live::{LiveError, LiveView};
 pub use metrics::{
     ChannelAccuracy, DirectionStats, DirectionStatsWire, GatewayCounters, LinkCounters,

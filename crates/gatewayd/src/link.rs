@@ -45,6 +45,60 @@ use crate::metrics::LinkCounters;
 use crate::wakeup::Wakeup;
 use tactile_signal::{SAMPLE_TYPE_NAME, Sample, Side};
 
+/// The Zenoh runtime the gateway asks for, in `ZENOH_RUNTIME`'s syntax: one
+/// tokio worker thread for all of Zenoh (its transmit runtime; receive,
+/// acceptor, application and network hand over to it) instead of six
+/// threads in five runtimes. A sample that crosses the link then wakes one
+/// Zenoh thread at each end instead of two or three (a receive worker waking
+/// its sibling, the runtimes handing tasks across), which is about 20 us per
+/// hop on a 2-core VM whose wake-ups are dear (`docs/performance.md`). One
+/// thread carries the link's traffic (two 1 kHz streams, keep-alives) with
+/// room to spare.
+pub const ZENOH_RUNTIME: &str =
+    "(rx: (handover: tx), acc: (handover: tx), app: (handover: tx), net: (handover: tx))";
+
+/// Asks Zenoh for [`ZENOH_RUNTIME`], unless the environment already names a
+/// runtime (`ZENOH_RUNTIME`, Zenoh's own variable, passed through as given).
+/// Zenoh reads it once, when it first starts a runtime.
+///
+/// # Safety
+///
+/// It writes the process environment: call it before any other thread
+/// exists (the first statement of `main`).
+#[allow(unsafe_code)]
+pub unsafe fn ask_for_one_zenoh_worker() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // SAFETY: the caller guarantees no other thread reads the
+        // environment meanwhile.
+        unsafe { std::env::set_var("ZENOH_RUNTIME", ZENOH_RUNTIME) };
+    }
+}
+
+/// Whether Zenoh can read the `ZENOH_RUNTIME` of the environment (absent
+/// reads as Zenoh's defaults); Zenoh's refusal otherwise. Zenoh parses the
+/// variable when it first starts a runtime and panics on one it cannot
+/// read, so it is parsed here first, by Zenoh's own parser: a bad value is
+/// then an error the gateway reports, not a crash. Call it where
+/// [`ask_for_one_zenoh_worker`] is called, before other threads exist: it
+/// silences the panic hook meanwhile.
+pub fn check_zenoh_runtime() -> Result<(), String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let parsed = std::panic::catch_unwind(|| {
+        let _ = &*zenoh_runtime::ZRUNTIME_PARAM;
+    });
+    std::panic::set_hook(hook);
+    parsed.map_err(|panic| {
+        let why = panic
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+            .unwrap_or_default();
+        let value = std::env::var("ZENOH_RUNTIME").unwrap_or_default();
+        format!("ZENOH_RUNTIME=`{value}` is not a Zenoh runtime configuration: {why}")
+    })
+}
+
 /// Failures opening the link, each naming what was being opened.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

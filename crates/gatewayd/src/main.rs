@@ -4,7 +4,9 @@
 //! failure (iceoryx2, recording, predictors, a demo peer failed); 2 invalid
 //! command line or configuration.
 
-#![forbid(unsafe_code)]
+// One unsafe call, marked where it is: the environment is written before
+// any thread exists.
+#![deny(unsafe_code)]
 
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitCode};
@@ -64,6 +66,12 @@ const EXIT_RUNTIME: u8 = 1;
 const EXIT_CONFIG: u8 = 2;
 
 fn main() -> ExitCode {
+    // SAFETY: the first statement of main; no other thread exists yet.
+    #[allow(unsafe_code)]
+    unsafe {
+        tactile_gatewayd::ask_for_one_zenoh_worker()
+    };
+    let zenoh_runtime = tactile_gatewayd::check_zenoh_runtime();
     let cli = Cli::try_parse();
     let log = tracing_subscriber::fmt()
         .with_env_filter(
@@ -95,6 +103,10 @@ fn main() -> ExitCode {
             return ExitCode::from(EXIT_CONFIG);
         }
     };
+    if let (Some(_), Err(e)) = (&config.link, &zenoh_runtime) {
+        eprintln!("gatewayd: {e}");
+        return ExitCode::from(EXIT_CONFIG);
+    }
     if cli.check_config {
         return check_config(&config);
     }

@@ -408,3 +408,42 @@ fn the_robot_sites_gateway_killed_and_restarted_is_rejoined() {
     check_gap_then_resumed("robot", &robot_rx);
     check_held_then_resumed("operator", &operator_rx);
 }
+
+/// Zenoh panics on a `ZENOH_RUNTIME` it cannot read; a gateway with a link
+/// refuses it by name instead (exit 2), at `--check-config` and at a start,
+/// and takes a valid one.
+#[test]
+fn a_zenoh_runtime_zenoh_cannot_read_is_refused_by_name_not_a_crash() {
+    let scene = Scene::new("zenoh-runtime");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port("tcp"));
+    let [robot_site, _] = site_configs(&scene, "event", &endpoint, &endpoint, "");
+    for (value, refused) in [
+        ("(rx: (nonsense: 1))", true),
+        ("garbage(", true),
+        ("(tx: (worker_threads: 2))", false),
+    ] {
+        for check in [true, false] {
+            let mut cmd = std::process::Command::new(harness::GATEWAYD);
+            if check || !refused {
+                cmd.arg("--check-config");
+            }
+            let out = cmd
+                .arg("--config")
+                .arg(&robot_site)
+                .env("ZENOH_RUNTIME", value)
+                .output()
+                .expect("run gatewayd");
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(!stderr.contains("panicked"), "{value}: {stderr}");
+            if refused {
+                assert_eq!(out.status.code(), Some(2), "{value}: {stderr}");
+                assert!(
+                    stderr.contains(&format!("ZENOH_RUNTIME=`{value}`")),
+                    "{value}: {stderr}"
+                );
+            } else {
+                assert!(out.status.success(), "{value}: {stderr}");
+            }
+        }
+    }
+}

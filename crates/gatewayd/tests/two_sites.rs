@@ -2,7 +2,8 @@
 //! gateway and its peer on iceoryx2 (the robot's site, the operator's site),
 //! each direction predicted at its receiving edge. Under the peers' 30 %
 //! bursty loss every sequence reaches the other site's peer exactly once,
-//! real or predicted, over TCP and over UDP, with the operator's clock
+//! real or predicted, over TCP, UDP (also on Zenoh's low-latency transport)
+//! and QUIC, with the operator's clock
 //! seconds away from the robot's.
 
 mod harness;
@@ -34,10 +35,10 @@ fn run_sites(scene: &Scene, configs: [&std::path::Path; 2], offsets_ms: [&str; 2
     );
 }
 
-fn two_sites(name: &str, proto: &str, wait: &str) {
+fn two_sites(name: &str, proto: &str, wait: &str, link: &str) {
     let scene = Scene::new(&format!("two-sites-{name}"));
     let endpoint = format!("{proto}/127.0.0.1:{}", free_port(proto));
-    let [robot_site, operator_site] = site_configs(&scene, wait, &endpoint, &endpoint, "");
+    let [robot_site, operator_site] = site_configs(&scene, wait, &endpoint, &endpoint, link);
     // The operator's clock is 4 s ahead of the robot's host; the robot's
     // 3 s behind the operator's host. Deadlines come from arrivals alone.
     run_sites(&scene, [&robot_site, &operator_site], ["-3000", "4000"]);
@@ -72,12 +73,18 @@ fn two_sites(name: &str, proto: &str, wait: &str) {
 
 #[test]
 fn every_sequence_arrives_exactly_once_across_two_sites_over_tcp() {
-    two_sites("tcp", "tcp", "event");
+    two_sites("tcp", "tcp", "event", "");
 }
 
 #[test]
 fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_spinning() {
-    two_sites("udp", "udp", "spin");
+    two_sites("udp", "udp", "spin", "");
+}
+
+/// Zenoh's low-latency transport (the relay writes on the forwarding loop).
+#[test]
+fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_low_latency() {
+    two_sites("udp-ll", "udp", "event", "low-latency = true");
 }
 
 /// Mutual TLS (QUIC) on loopback with certificates made here: the same

@@ -71,6 +71,9 @@ pub struct LinkConfig {
     pub queue_capacity: usize,
     /// TLS certificates, where an endpoint is `quic/...`.
     pub tls: Option<TlsConfig>,
+    /// Zenoh's low-latency transport (`udp/` endpoints only): see
+    /// [`LinkConfig::zenoh_config`].
+    pub low_latency: bool,
 }
 
 impl LinkConfig {
@@ -90,6 +93,17 @@ impl LinkConfig {
 
     /// The Zenoh session configuration. No multicast scouting: the sites
     /// name each other's endpoints, and nothing else on the network joins.
+    ///
+    /// With `low_latency`, Zenoh's low-latency unicast transport: a relayed
+    /// sample is written to the socket by the thread that relays it (the
+    /// forwarding loop) instead of being queued for Zenoh's transmit task,
+    /// which saves that task's wake-up on every sample. It has no QoS, so
+    /// priority and express do nothing there, and a write the socket cannot
+    /// take at once holds the loop until it can. A datagram socket takes it
+    /// at once or drops it; a stream (TCP, QUIC) under congestion would hold
+    /// the loop until the lease drops the link, so the config check allows
+    /// it over `udp/` only. Both sites should set it alike: Zenoh falls back
+    /// to its default transport, without QoS, when only one does.
     pub fn zenoh_config(&self) -> Result<zenoh::Config, String> {
         let mut c = zenoh::Config::default();
         let json = |v: &[String]| serde_json::to_string(v).unwrap_or_default();
@@ -130,6 +144,12 @@ impl LinkConfig {
                     path(&tls.private_key),
                 ),
                 ("transport/link/tls/enable_mtls", "true".into()),
+            ]);
+        }
+        if self.low_latency {
+            settings.extend([
+                ("transport/unicast/lowlatency", "true".into()),
+                ("transport/unicast/qos/enabled", "false".into()),
             ]);
         }
         for (key, value) in settings {
@@ -205,6 +225,21 @@ impl Resolver<'_> {
         if !(16..=65536).contains(&l.queue_capacity) {
             return Err(self.invalid("link.queue-capacity", "must lie in 16..=65536"));
         }
+        let stream = l
+            .listen
+            .iter()
+            .chain(&l.connect)
+            .find(|e| !e.starts_with("udp/"));
+        if let (true, Some(stream)) = (l.low_latency, stream) {
+            return Err(self.invalid(
+                "link.low-latency",
+                format!(
+                    "needs udp/ endpoints only, got `{stream}`: it writes each relayed sample \
+                     on the forwarding loop, and a congested stream transport would hold \
+                     the loop there"
+                ),
+            ));
+        }
         let link = LinkConfig {
             remote,
             mode,
@@ -214,6 +249,7 @@ impl Resolver<'_> {
             robot_key: robot_key.to_string(),
             queue_capacity: l.queue_capacity,
             tls,
+            low_latency: l.low_latency,
         };
         link.zenoh_config().map_err(|e| self.invalid("link", e))?;
         Ok(Some(link))

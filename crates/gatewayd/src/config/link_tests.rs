@@ -98,10 +98,37 @@ fn each_bad_link_field_is_refused_by_name() {
             "link.tls.root-ca",
         ),
         ("remote = \"robot\"\n[link.tls]", "link.tls.root-ca"),
+        // The low-latency transport writes on the forwarding loop: datagrams only.
+        ("remote = \"robot\"\nlow-latency = true", "link.low-latency"),
+        (
+            "remote = \"robot\"\nlow-latency = true\nlisten = [\"udp/127.0.0.1:7447\"]\nconnect = [\"tcp/127.0.0.1:7448\"]",
+            "link.low-latency",
+        ),
     ];
     for (link, field) in cases {
         assert_eq!(field_of(&with_link(link)), *field, "{link}");
     }
+}
+
+#[test]
+fn the_low_latency_transport_is_asked_of_zenoh_over_udp() {
+    let asked = |link: &str| {
+        let c = parse(&with_link(link)).expect("valid");
+        let z = c.link.expect("link").zenoh_config().expect("zenoh config");
+        let get = |key| z.get_json(key).expect(key);
+        (
+            get("transport/unicast/lowlatency"),
+            get("transport/unicast/qos/enabled"),
+        )
+    };
+    assert_eq!(
+        asked("remote = \"robot\"\nlow-latency = true\nlisten = [\"udp/127.0.0.1:7447\"]"),
+        ("true".to_owned(), "false".to_owned())
+    );
+    assert_eq!(
+        asked("remote = \"robot\""),
+        ("false".to_owned(), "true".to_owned())
+    );
 }
 
 #[test]

@@ -257,6 +257,7 @@ pub(super) struct RawLink {
     pub(super) operator_key: String,
     pub(super) robot_key: String,
     pub(super) allow_insecure: bool,
+    pub(super) low_latency: bool,
     pub(super) queue_capacity: usize,
     pub(super) tls: Option<RawTls>,
 }
@@ -271,6 +272,7 @@ impl Default for RawLink {
             operator_key: "tactile/operator".into(),
             robot_key: "tactile/robot".into(),
             allow_insecure: false,
+            low_latency: false,
             queue_capacity: 1024,
             tls: None,
         }

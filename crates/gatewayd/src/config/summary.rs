@@ -127,14 +127,19 @@ impl Config {
                 let here = l.remote.opposite();
                 writeln!(
                     out,
-                    "link       Zenoh {:?}, listen [{}], connect [{}], TLS {}",
+                    "link       Zenoh {:?}, listen [{}], connect [{}], TLS {}, {} transport",
                     l.mode,
                     l.listen.join(", "),
                     l.connect.join(", "),
                     l.tls.as_ref().map_or("off".to_owned(), |t| format!(
                         "mutual, CA {}",
                         t.root_ca.display()
-                    ))
+                    )),
+                    if l.low_latency {
+                        "low-latency"
+                    } else {
+                        "default"
+                    }
                 )?;
                 writeln!(
                     out,
