@@ -1,10 +1,13 @@
-//! A publisher flooding the operator input (this test process, as fast as
-//! it can) does not starve the robot's stream: every robot sample still
-//! reaches its receiver, in order, almost all of them real, and SIGTERM in
+//! A publisher flooding the operator input (a thread of this test process,
+//! as fast as it can) does not starve the robot's stream: every robot sample
+//! still reaches its receiver, in order, most of them real, and SIGTERM in
 //! the middle of the flood still stops the gateway cleanly.
 
 mod harness;
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use harness::{Scene, last_stats, pubsub_exists, read_mcap};
@@ -27,9 +30,10 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
         assert!(start.elapsed() < scene.remaining(), "watchdog: no gateway");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let (node, _, _) = create_node(&format!("{}-flooder", scene.name)).expect("node");
-    let flood = SampleSender::open(&node, &op_in, 1024, 1).expect("flood publisher");
+    let stop = Arc::new(AtomicBool::new(false));
+    let flooder = flood(format!("{}-flooder", scene.name), op_in, Arc::clone(&stop));
     // This process stands in for the operator: it receives the robot's stream.
+    let (node, _, _) = create_node(&format!("{}-operator", scene.name)).expect("node");
     let robot_rx = SampleReceiver::open(&node, &rb_out, 1024, OUTPUT_PUBLISHERS).expect("rx");
     let args = [
         "--samples".to_owned(),
@@ -45,15 +49,8 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
     let mut robot = scene.peer(&config, "robot", &refs);
 
     let mut received: Vec<Sample> = Vec::new();
-    let mut flooded = 0u64;
-    let values = [0.01; 9];
     loop {
-        for _ in 0..512 {
-            let s = Sample::real(Side::Operator, flooded, flooded, &values).expect("sample");
-            if flood.send(&s).is_ok() {
-                flooded += 1;
-            }
-        }
+        std::thread::sleep(Duration::from_micros(200));
         while let Some(s) = robot_rx.receive().expect("receive") {
             received.push(s);
         }
@@ -73,13 +70,10 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
     }
     // SIGTERM while the flood goes on.
     gw.signal(libc::SIGTERM);
-    for _ in 0..20_000 {
-        let s = Sample::real(Side::Operator, flooded, flooded, &values).expect("sample");
-        if flood.send(&s).is_ok() {
-            flooded += 1;
-        }
-    }
     gw.wait_success(&scene);
+    stop.store(true, Ordering::Relaxed);
+    let flooded = flooder.join().expect("flooder");
+    assert!(flooded > 4 * ROBOT_SAMPLES, "not a flood: {flooded} sent");
 
     // The peer's connection handshake may have been a session of its own
     // (lost, then restarted from 0): the stream is the last session.
@@ -115,7 +109,35 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
         rb.forwarded
     );
     eprintln!(
-        "flood: {} operator samples received; robot {} forwarded, {} substituted, {} held",
+        "flood: {flooded} operator samples sent, {} received; robot {} forwarded, {} substituted, {} held",
         op.received, rb.forwarded, rb.substituted, rb.held
     );
+}
+
+/// Floods `service` from a thread of its own until `stop`; returns how many
+/// samples it sent. The thread runs under `SCHED_IDLE`: on a machine with
+/// two cores a flooder at normal priority takes one, the gateway's loop
+/// the other, and the robot peer waits for the scheduler, late by
+/// milliseconds, which would test the machine rather than the gateway. At
+/// idle priority the flood takes every cycle nothing else wants, still far
+/// more than the gateway's loop can drain (asserted above), and the peer
+/// sends on time.
+fn flood(node_name: String, service: String, stop: Arc<AtomicBool>) -> JoinHandle<u64> {
+    std::thread::spawn(move || {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: sets the calling thread's own policy from a valid struct.
+        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+        assert_eq!(rc, 0, "SCHED_IDLE: {}", std::io::Error::last_os_error());
+        let (node, _, _) = create_node(&node_name).expect("node");
+        let tx = SampleSender::open(&node, &service, 1024, 1).expect("flood publisher");
+        let values = [0.01; 9];
+        let mut sent = 0u64;
+        while !stop.load(Ordering::Relaxed) {
+            let s = Sample::real(Side::Operator, sent, sent, &values).expect("sample");
+            if tx.send(&s).is_ok() {
+                sent += 1;
+            }
+        }
+        sent
+    })
 }
