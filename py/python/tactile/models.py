@@ -14,8 +14,8 @@ Gaussian per output channel and horizon step: ``mean`` and ``log_var`` of shape
 
 The window networks see the window relative to its last sample,
 ``x - x_last``, and the last sample itself clipped to +-3 (normalised): the
-prediction is then invariant to slow drift of absolute positions, which the
-test split reaches beyond the training range, while contact-dependent
+prediction is then invariant to slow drift of absolute positions, which can
+carry a later part of a trace beyond the training range, while contact-dependent
 levels (force) stay visible. The LSTM sees each step clipped to +-3.
 
 **History channels (GP+SFV+, LeFo+SFV).** ``history`` names the input
