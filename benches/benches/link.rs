@@ -4,8 +4,9 @@
 //! **The hop.** Round trips between this process and an echo process (this
 //! same binary, re-executed), over a raw UDP socket pair and over Zenoh
 //! (TCP, UDP and QUIC with mutual TLS, and UDP on Zenoh's low-latency
-//! transport, `link.low-latency`; peer mode, loopback), in event mode (the
-//! receiver sleeps until the sample arrives) and spin mode (it polls). The
+//! transport, `link.low-latency`; peer mode, loopback), in the modes of
+//! [`Receive`]: the receiver sleeps until the sample arrives (event), polls
+//! at both ends or at this end only, or is Zenoh's callback. The
 //! Zenoh side runs as the gateway does: on one Zenoh worker thread
 //! ([`tactile_gatewayd::ZENOH_RUNTIME`]), Zenoh's callback queuing the sample
 //! and the waiting thread taking it. Both paths run in alternating
@@ -57,8 +58,14 @@ enum Receive {
     /// A thread sleeps on Zenoh's callback's queue, as the gateway's loop
     /// does.
     Event,
-    /// A thread polls that queue.
+    /// A thread polls that queue, at both ends.
     Spin,
+    /// This end polls as in `Spin`; the echo, which stands in for the other
+    /// site's host, answers from Zenoh's callback (raw UDP: it blocks in
+    /// `recv`). Two polling ends and their Zenoh workers want four cores; on
+    /// two, the workers wait for a spinner's time slice (milliseconds), which
+    /// measures the scheduler. A site polls on its own host.
+    SpinOneEnd,
     /// Zenoh's callback is the receiver: the echo answers from it and the
     /// bench's clock stops in it. The hop Zenoh itself adds, without the
     /// hand-over to a thread of the application's (raw UDP as in event).
@@ -70,7 +77,21 @@ impl Receive {
         match self {
             Receive::Event => "event",
             Receive::Spin => "spin",
+            Receive::SpinOneEnd => "spin-one-end",
             Receive::Callback => "callback",
+        }
+    }
+
+    /// Whether this end polls.
+    fn polls(self) -> bool {
+        matches!(self, Receive::Spin | Receive::SpinOneEnd)
+    }
+
+    /// How the echo waits.
+    fn echo(self) -> Receive {
+        match self {
+            Receive::SpinOneEnd => Receive::Callback,
+            other => other,
         }
     }
 
@@ -90,7 +111,7 @@ type Arrival = (Vec<u8>, Instant);
 fn take(rx: &Receiver<Arrival>, wait: Receive) -> Arrival {
     match wait {
         Receive::Event | Receive::Callback => rx.recv().expect("queue"),
-        Receive::Spin => loop {
+        Receive::Spin | Receive::SpinOneEnd => loop {
             if let Ok(m) = rx.try_recv() {
                 return m;
             }
@@ -264,9 +285,9 @@ impl UdpPath {
     fn new(wait: Receive) -> UdpPath {
         let (own, theirs) = (free_port(), free_port());
         let socket = UdpSocket::bind(("127.0.0.1", own)).expect("bind");
-        socket.set_nonblocking(wait == Receive::Spin).expect("mode");
+        socket.set_nonblocking(wait.polls()).expect("mode");
         socket.connect(("127.0.0.1", theirs)).expect("connect");
-        let echo = spawn_echo(&format!("udp:{}:{theirs}:{own}", wait.name()));
+        let echo = spawn_echo(&format!("udp:{}:{theirs}:{own}", wait.echo().name()));
         let path = UdpPath {
             socket,
             wait,
@@ -314,7 +335,7 @@ impl Path for UdpPath {
                     return t0.elapsed().as_nanos() as u64;
                 }
                 Ok(_) => {}
-                Err(_) if self.wait == Receive::Spin => std::hint::spin_loop(),
+                Err(_) if self.wait.polls() => std::hint::spin_loop(),
                 Err(e) => panic!("udp recv: {e}"),
             }
         }
@@ -341,7 +362,10 @@ impl ZenohPath {
         );
         let (publisher, subscriber, rx) = zenoh_ends(&session, "bench/ping", "bench/pong");
         let transport = if low_latency { LOW_LATENCY } else { "default" };
-        let echo = spawn_echo(&format!("zenoh:{}:{transport}:{endpoint}", wait.name()));
+        let echo = spawn_echo(&format!(
+            "zenoh:{}:{transport}:{endpoint}",
+            wait.echo().name()
+        ));
         let start = Instant::now();
         loop {
             publisher.put(vec![0u8; PAYLOAD]).wait().expect("put");
@@ -391,7 +415,12 @@ fn us(h: &Histogram<u64>, q: f64) -> f64 {
 
 /// The hop: raw UDP and Zenoh round trips in alternating phases.
 fn hop(c: &mut Criterion) {
-    for wait in [Receive::Event, Receive::Spin, Receive::Callback] {
+    for wait in [
+        Receive::Event,
+        Receive::Spin,
+        Receive::SpinOneEnd,
+        Receive::Callback,
+    ] {
         for (name, proto, low_latency) in ZENOH_PATHS {
             let mut raw = UdpPath::new(wait);
             let mut zenoh = ZenohPath::new(proto, low_latency, wait);
