@@ -169,13 +169,7 @@ fn zenoh_session(
 
 /// A publisher on `key` as the gateway's link declares it.
 fn relay_publisher(session: &zenoh::Session, key: &str) -> zenoh::pubsub::Publisher<'static> {
-    session
-        .declare_publisher(key.to_owned())
-        .congestion_control(zenoh::qos::CongestionControl::Drop)
-        .priority(zenoh::qos::Priority::RealTime)
-        .express(true)
-        .wait()
-        .expect("publisher")
+    tactile_gatewayd::declare_relay_publisher(session, key).expect("publisher")
 }
 
 /// A publisher on `put` and a queue fed by a subscriber on `sub`, as the

@@ -148,7 +148,10 @@ pub use ipc::{
     IpcError, OUTPUT_PUBLISHERS, SampleReceiver, SampleSender, create_node, stats_service,
 };
 pub use layout::foxglove_layout;
-pub use link::{Link, LinkError, ZENOH_RUNTIME, ask_for_one_zenoh_worker, check_zenoh_runtime};
+pub use link::{
+    Link, LinkError, ZENOH_RUNTIME, ask_for_one_zenoh_worker, check_zenoh_runtime,
+    declare_relay_publisher,
+};
 pub use live::{LiveError, LiveView};
 pub use metrics::{
     ChannelAccuracy, DirectionStats, DirectionStatsWire, GatewayCounters, LinkCounters,

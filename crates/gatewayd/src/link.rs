@@ -134,6 +134,23 @@ fn sample_encoding() -> Encoding {
     Encoding::APPLICATION_OCTET_STREAM.with_schema(SAMPLE_TYPE_NAME)
 }
 
+/// The publisher a site relays its samples on, at `key`. Samples go out at
+/// once (no batching), ahead of any other traffic, and are dropped rather
+/// than block the forwarding loop when the link is congested: a late sample
+/// is one the other site substitutes.
+pub fn declare_relay_publisher(
+    session: &zenoh::Session,
+    key: &str,
+) -> zenoh::Result<Publisher<'static>> {
+    session
+        .declare_publisher(key.to_owned())
+        .encoding(sample_encoding())
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+}
+
 /// The Zenoh session that published a sample: its id as text, 1 to 32
 /// lowercase hex digits (a Zenoh id is at most 16 bytes).
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -254,17 +271,8 @@ impl Link {
             .map_err(declare("subscriber", in_key))?;
 
         let out_key = config.key(local);
-        // Samples go out at once (no batching), ahead of any other traffic,
-        // and are dropped rather than block the forwarding loop when the
-        // link is congested: a late sample is one the other site substitutes.
-        let relay = session
-            .declare_publisher(out_key.to_owned())
-            .encoding(sample_encoding())
-            .congestion_control(CongestionControl::Drop)
-            .priority(Priority::RealTime)
-            .express(true)
-            .wait()
-            .map_err(declare("publisher", out_key))?;
+        let relay =
+            declare_relay_publisher(&session, out_key).map_err(declare("publisher", out_key))?;
 
         let remote_consumer = Arc::new(AtomicBool::new(false));
         let watched = config.consumer_key(local);

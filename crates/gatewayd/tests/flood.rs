@@ -73,7 +73,6 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
     gw.wait_success(&scene);
     stop.store(true, Ordering::Relaxed);
     let flooded = flooder.join().expect("flooder");
-    assert!(flooded > 4 * ROBOT_SAMPLES, "not a flood: {flooded} sent");
 
     // The peer's connection handshake may have been a session of its own
     // (lost, then restarted from 0): the stream is the last session.
@@ -119,8 +118,8 @@ fn a_flood_on_one_input_leaves_the_other_stream_on_time_and_sigterm_honoured() {
 /// two cores a flooder at normal priority takes one, the gateway's loop
 /// the other, and the robot peer waits for the scheduler, late by
 /// milliseconds, which would test the machine rather than the gateway. At
-/// idle priority the flood takes every cycle nothing else wants, still far
-/// more than the gateway's loop can drain (asserted above), and the peer
+/// idle priority the flood takes every cycle nothing else wants, still a
+/// flood (the test asserts what the gateway received of it), and the peer
 /// sends on time.
 fn flood(node_name: String, service: String, stop: Arc<AtomicBool>) -> JoinHandle<u64> {
     std::thread::spawn(move || {

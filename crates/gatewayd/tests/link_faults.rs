@@ -422,9 +422,12 @@ fn a_zenoh_runtime_zenoh_cannot_read_is_refused_by_name_not_a_crash() {
         ("garbage(", true),
         ("(tx: (worker_threads: 2))", false),
     ] {
-        for check in [true, false] {
+        // A start is tried only where it must be refused: a valid value
+        // would serve until killed.
+        let checks: &[bool] = if refused { &[true, false] } else { &[true] };
+        for &check in checks {
             let mut cmd = std::process::Command::new(harness::GATEWAYD);
-            if check || !refused {
+            if check {
                 cmd.arg("--check-config");
             }
             let out = cmd
