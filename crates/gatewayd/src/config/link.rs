@@ -102,8 +102,10 @@ impl LinkConfig {
     /// take at once holds the loop until it can. A datagram socket takes it
     /// at once or drops it; a stream (TCP, QUIC) under congestion would hold
     /// the loop until the lease drops the link, so the config check allows
-    /// it over `udp/` only. Both sites should set it alike: Zenoh falls back
-    /// to its default transport, without QoS, when only one does.
+    /// it over `udp/` only. Both sites must set it alike: with it at one site
+    /// only, one direction of the link stopped after about 2 s on a loaded
+    /// machine (`tests/two_sites.rs`, the ignored test), and neither site can
+    /// see the other's setting to refuse it.
     pub fn zenoh_config(&self) -> Result<zenoh::Config, String> {
         let mut c = zenoh::Config::default();
         let json = |v: &[String]| serde_json::to_string(v).unwrap_or_default();
