@@ -27,10 +27,25 @@
 //! stream, and the relaying site holds an iceoryx2 subscriber on the
 //! relayed side's output service meanwhile, so that a local peer waiting
 //! for the other peer sees it exactly as it would on one host.
+//!
+//! Each site also announces how its session sends, as the liveliness token
+//! `<key>/transport/<low-latency|standard>/<zid>` on the key it relays
+//! (`link.low-latency`). Zenoh negotiates its low-latency transport only
+//! where both ends ask for it, and a site that asks disables QoS, as Zenoh
+//! requires: with the setting at one site only, the link falls back to the
+//! standard transport without QoS, on which a direction stopped after about
+//! 2 s under load here. Neither site can see that in Zenoh, so the receiving
+//! site compares the other's announcement with its own setting and, while
+//! they differ, refuses that session's samples, counted (`mismatched`) and
+//! logged as an error naming `link.low-latency`: the stream is lost (the
+//! safe hold) from the start, not at random minutes in. A ROS 2 reader
+//! refuses a writer of incompatible QoS the same way. A sender that
+//! announces nothing (not a gateway) is judged by its samples alone.
 
 use std::cell::{Cell, RefCell};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 
 use zenoh::Wait;
@@ -200,6 +215,88 @@ struct Inbound {
     received: AtomicU64,
     rejected: AtomicU64,
     dropped: AtomicU64,
+    mismatched: AtomicU64,
+}
+
+/// The name a site announces for its `link.low-latency`.
+fn transport_name(low_latency: bool) -> &'static str {
+    if low_latency {
+        "low-latency"
+    } else {
+        "standard"
+    }
+}
+
+/// The other site's sessions that announced a transport other than this
+/// site's, whose samples are refused meanwhile. Written by Zenoh's
+/// liveliness callback, read by its receiving thread on every sample: the
+/// flag keeps the lock off that path while the set is empty, as it is on
+/// every link whose sites agree.
+#[derive(Debug, Default)]
+struct Mismatched {
+    any: AtomicBool,
+    sessions: Mutex<Vec<RemoteId>>,
+}
+
+impl Mismatched {
+    fn refuses(&self, from: &RemoteId) -> bool {
+        self.any.load(Ordering::Acquire)
+            && self
+                .sessions
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .contains(from)
+    }
+
+    /// Whether `session` is now refused (`present` after a Put).
+    fn set(&self, session: RemoteId, present: bool) {
+        let mut sessions = self
+            .sessions
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        sessions.retain(|s| *s != session);
+        if present {
+            sessions.push(session);
+        }
+        self.any.store(!sessions.is_empty(), Ordering::Release);
+    }
+}
+
+/// The liveliness callback of the other site's transport announcements
+/// (`<prefix>/<transport>/<zid>`): a session whose transport differs from
+/// `ours` is refused while its token lives.
+fn watch_transport(
+    sample: &zenoh::sample::Sample,
+    prefix: &str,
+    ours: &'static str,
+    mismatched: &Mismatched,
+) {
+    let announced = sample
+        .key_expr()
+        .as_str()
+        .strip_prefix(prefix)
+        .and_then(|rest| rest.strip_prefix('/'))
+        .and_then(|rest| rest.split_once('/'))
+        .and_then(|(theirs, zid)| Some((theirs, RemoteId::parse(zid.as_bytes())?)));
+    let Some((theirs, session)) = announced else {
+        return;
+    };
+    if theirs == ours {
+        return;
+    }
+    let present = sample.kind() == SampleKind::Put;
+    mismatched.set(session, present);
+    if present {
+        tracing::error!(
+            "link.low-latency differs between the sites: the other site's session {session} \
+             sends on Zenoh's {theirs} transport, this site on the {ours} one; its samples are \
+             refused until both sites set link.low-latency alike (with it at one site only, \
+             Zenoh falls back to its standard transport without QoS, on which a direction of \
+             the link can stop under load)"
+        );
+    } else {
+        tracing::info!("the other site's session {session} ({theirs} transport) left the link");
+    }
 }
 
 /// The open link: the inbound stream of the remote side, the relay of the
@@ -220,6 +317,8 @@ pub struct Link {
     // Declared for their callbacks; undeclared on drop, before the session.
     _subscriber: Subscriber<()>,
     _presence: Subscriber<()>,
+    _transports: Subscriber<()>,
+    _transport: LivelinessToken,
     session: zenoh::Session,
 }
 
@@ -259,16 +358,37 @@ impl Link {
 
         let wakeup = Arc::new(Wakeup::new().map_err(LinkError::Wakeup)?);
         let inbound = Arc::new(Inbound::default());
+        let mismatched = Arc::new(Mismatched::default());
         let (tx, queue) = sync_channel(config.queue_capacity);
         let in_key = config.key(remote);
         let subscriber = session
             .declare_subscriber(in_key)
             .callback({
                 let (wakeup, inbound) = (wakeup.clone(), inbound.clone());
-                move |sample| receive(&sample, &tx, &wakeup, &inbound)
+                let mismatched = mismatched.clone();
+                move |sample| receive(&sample, &tx, &wakeup, &inbound, &mismatched)
             })
             .wait()
             .map_err(declare("subscriber", in_key))?;
+
+        // Declared before the relay publishes: the other site knows this
+        // one's transport before its first sample.
+        let ours = transport_name(config.low_latency);
+        let announced = format!("{}/{ours}/{}", config.transport_key(local), session.zid());
+        let transport = session
+            .liveliness()
+            .declare_token(&announced)
+            .wait()
+            .map_err(declare("liveliness token", &announced))?;
+        let prefix = config.transport_key(remote);
+        let watched = format!("{prefix}/*/*");
+        let transports = session
+            .liveliness()
+            .declare_subscriber(&watched)
+            .history(true)
+            .callback(move |sample| watch_transport(&sample, &prefix, ours, &mismatched))
+            .wait()
+            .map_err(declare("liveliness subscriber", &watched))?;
 
         let out_key = config.key(local);
         let relay =
@@ -308,6 +428,8 @@ impl Link {
             remote_consumer,
             _subscriber: subscriber,
             _presence: presence,
+            _transports: transports,
+            _transport: transport,
             session,
         })
     }
@@ -376,6 +498,7 @@ impl Link {
             received: self.inbound.received.load(Ordering::Relaxed),
             rejected: self.inbound.rejected.load(Ordering::Relaxed),
             dropped: self.inbound.dropped.load(Ordering::Relaxed),
+            mismatched: self.inbound.mismatched.load(Ordering::Relaxed),
             relayed: self.relayed.get(),
             relay_errors: self.relay_errors.get(),
             remote_consumer: u64::from(self.remote_consumer()),
@@ -390,6 +513,7 @@ fn receive(
     queue: &SyncSender<(Sample, RemoteId)>,
     wakeup: &Wakeup,
     counters: &Inbound,
+    mismatched: &Mismatched,
 ) {
     let expected = sample.encoding() == &sample_encoding();
     let decoded = expected
@@ -405,6 +529,10 @@ fn receive(
         counters.rejected.fetch_add(1, Ordering::Relaxed);
         return;
     };
+    if mismatched.refuses(&decoded.1) {
+        counters.mismatched.fetch_add(1, Ordering::Relaxed);
+        return;
+    }
     match queue.try_send(decoded) {
         Ok(()) => {
             counters.received.fetch_add(1, Ordering::Relaxed);

@@ -90,6 +90,9 @@ pub struct LinkCounters {
     /// Samples dropped because the loop had not taken the ones before
     /// (`link.queue-capacity` full: a flood).
     pub dropped: u64,
+    /// Samples refused because their site announced another
+    /// `link.low-latency` than this site's.
+    pub mismatched: u64,
     /// Local samples relayed onto the link.
     pub relayed: u64,
     /// Local samples Zenoh refused to send.
@@ -100,7 +103,7 @@ pub struct LinkCounters {
 
 impl GatewayCounters {
     /// Name, help text and value of each, for the Prometheus export.
-    fn exported(&self) -> [(&'static str, &'static str, u64); 15] {
+    fn exported(&self) -> [(&'static str, &'static str, u64); 16] {
         [
             (
                 "publish_errors_operator",
@@ -153,6 +156,11 @@ impl GatewayCounters {
                 self.link.dropped,
             ),
             (
+                "link_mismatched",
+                "Samples refused from a site whose link.low-latency differs from this site's.",
+                self.link.mismatched,
+            ),
+            (
                 "link_relayed",
                 "Local samples relayed to the other site.",
                 self.link.relayed,
@@ -185,10 +193,11 @@ impl LinkCounters {
     /// One log line.
     pub fn summary_line(&self) -> String {
         format!(
-            "link: received {} rejected {} dropped {} | relayed {} (refused {}) | the other site consumes it: {}",
+            "link: received {} rejected {} dropped {} mismatched {} | relayed {} (refused {}) | the other site consumes it: {}",
             self.received,
             self.rejected,
             self.dropped,
+            self.mismatched,
             self.relayed,
             self.relay_errors,
             if self.remote_consumer == 1 {
@@ -203,7 +212,7 @@ impl LinkCounters {
 /// The message of the iceoryx2 stats service.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("tactile.GatewayStats.v7")]
+#[type_name("tactile.GatewayStats.v8")]
 pub struct StatsMessage {
     /// Nanoseconds since the gateway started.
     pub uptime_ns: u64,

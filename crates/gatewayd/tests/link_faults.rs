@@ -409,6 +409,69 @@ fn the_robot_sites_gateway_killed_and_restarted_is_rejoined() {
     check_held_then_resumed("operator", &operator_rx);
 }
 
+/// Appends `line` to a site config's `[link]` (its last section).
+fn append_to_link(config: &std::path::Path, line: &str) {
+    let text = std::fs::read_to_string(config).expect("site config");
+    std::fs::write(config, format!("{text}{line}\n")).expect("site config");
+}
+
+/// `link.low-latency` at the robot's site only. Zenoh would fall back to
+/// its standard transport without QoS, on which the operator -> robot
+/// direction stopped after about 2 s under load. Each site refuses the
+/// other's samples instead, by name and from the first: neither peer gets
+/// a real sample while the settings differ. The operator's site restarted
+/// with the robot site's setting is heard, without restarting the robot's.
+#[test]
+fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
+    let scene = Scene::new("link-ll-one");
+    let endpoint = format!("udp/127.0.0.1:{}", free_port("udp"));
+    let configs = site_configs(&scene, "event", &endpoint, &endpoint, "");
+    append_to_link(&configs[0], "low-latency = true");
+    let mut gateways = [
+        scene.gateway_named(&configs[0], "gatewayd-robot-site"),
+        scene.gateway_named(&configs[1], "gatewayd-operator-site"),
+    ];
+    let rb = recorded(&scene, "robot", clean_args(SAMPLES, true));
+    let op = recorded(&scene, "operator", clean_args(SAMPLES, true));
+    let mut robot = spawn_peer(&scene, &configs[0], "robot", &rb);
+    let mut operator = spawn_peer(&scene, &configs[1], "operator", &op);
+    const NAMED: &str = "link.low-latency differs between the sites";
+    for gw in &gateways {
+        gw.wait_for_log(&scene, NAMED);
+    }
+    // The peers find each other over the link's presence and send; both
+    // streams are refused meanwhile.
+    std::thread::sleep(Duration::from_millis(3000));
+    append_to_link(&configs[1], "low-latency = true");
+    restart(&scene, &mut gateways, &configs, 1);
+    let [g0, g1] = &mut gateways;
+    scene.finish(&mut [&mut robot, &mut operator], &mut [g0, g1]);
+
+    let robot_site = site_stats(&scene, "robot-site").gateway.link;
+    assert!(robot_site.mismatched > 1000, "{robot_site:?}");
+    assert_eq!(robot_site.rejected, 0, "{robot_site:?}");
+    // The restarted site agrees: nothing refused there, and no error.
+    let operator_site = site_stats(&scene, "operator-site").gateway.link;
+    assert_eq!(operator_site.mismatched, 0, "{operator_site:?}");
+    assert!(operator_site.received > 1000, "{operator_site:?}");
+    assert!(!gateways[1].log_text().contains(NAMED));
+    for (what, rx) in [("robot", "robot_rx.npy"), ("operator", "operator_rx.npy")] {
+        let rows = read_rows(&scene.dir.join(rx));
+        check_safe_and_ordered(what, &rows);
+        let first = rows
+            .iter()
+            .position(|r| r.flags & REAL != 0)
+            .unwrap_or_else(|| panic!("{what}: no real sample once the sites agree"));
+        assert!(
+            rows[first].sequence > 2000,
+            "{what}: a real sample ({}) while the sites disagreed",
+            rows[first].sequence
+        );
+        let real = rows[first..].iter().filter(|r| r.flags & REAL != 0).count();
+        assert!(real > 1000, "{what}: {real} real samples once the sites agree");
+    }
+}
+
 /// Zenoh panics on a `ZENOH_RUNTIME` it cannot read; a gateway with a link
 /// refuses it by name instead (exit 2), at `--check-config` and at a start,
 /// and takes a valid one.

@@ -35,15 +35,11 @@ fn run_sites(scene: &Scene, configs: [&std::path::Path; 2], offsets_ms: [&str; 2
     );
 }
 
-/// `links`: lines added to the robot site's and the operator site's `[link]`.
-fn two_sites(name: &str, proto: &str, wait: &str, links: [&str; 2]) {
+/// `link`: lines added to both sites' `[link]`.
+fn two_sites(name: &str, proto: &str, wait: &str, link: &str) {
     let scene = Scene::new(&format!("two-sites-{name}"));
     let endpoint = format!("{proto}/127.0.0.1:{}", free_port(proto));
-    let [robot_site, operator_site] = site_configs(&scene, wait, &endpoint, &endpoint, "");
-    for (path, link) in [&robot_site, &operator_site].into_iter().zip(links) {
-        let text = std::fs::read_to_string(path).expect("site config");
-        std::fs::write(path, format!("{text}{link}\n")).expect("site config");
-    }
+    let [robot_site, operator_site] = site_configs(&scene, wait, &endpoint, &endpoint, link);
     // The operator's clock is 4 s ahead of the robot's host; the robot's
     // 3 s behind the operator's host. Deadlines come from arrivals alone.
     run_sites(&scene, [&robot_site, &operator_site], ["-3000", "4000"]);
@@ -78,28 +74,18 @@ fn two_sites(name: &str, proto: &str, wait: &str, links: [&str; 2]) {
 
 #[test]
 fn every_sequence_arrives_exactly_once_across_two_sites_over_tcp() {
-    two_sites("tcp", "tcp", "event", ["", ""]);
+    two_sites("tcp", "tcp", "event", "");
 }
 
 #[test]
 fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_spinning() {
-    two_sites("udp", "udp", "spin", ["", ""]);
+    two_sites("udp", "udp", "spin", "");
 }
 
 /// Zenoh's low-latency transport (the relay writes on the forwarding loop).
 #[test]
 fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_low_latency() {
-    two_sites("udp-ll", "udp", "event", ["low-latency = true"; 2]);
-}
-
-/// One site on the low-latency transport, the other not. It passes alone
-/// and fails beside the other tests of this file (the operator -> robot
-/// direction stops after about 2 s, the robot site's stream lost): a
-/// mismatch the gateway neither refuses nor diagnoses yet.
-#[test]
-#[ignore = "known defect: low-latency at one site only breaks a direction under load"]
-fn every_sequence_arrives_exactly_once_with_the_low_latency_transport_at_one_site_only() {
-    two_sites("udp-ll-one", "udp", "event", ["low-latency = true", ""]);
+    two_sites("udp-ll", "udp", "event", "low-latency = true");
 }
 
 /// Mutual TLS (QUIC) on loopback with certificates made here: the same

@@ -91,6 +91,12 @@ impl LinkConfig {
         format!("{}/consumer", self.key(side))
     }
 
+    /// The liveliness prefix under which the site relaying `side`'s samples
+    /// announces its transport (`<prefix>/<low-latency|standard>/<zid>`).
+    pub fn transport_key(&self, side: Side) -> String {
+        format!("{}/transport", self.key(side))
+    }
+
     /// The Zenoh session configuration. No multicast scouting: the sites
     /// name each other's endpoints, and nothing else on the network joins.
     ///
@@ -103,9 +109,10 @@ impl LinkConfig {
     /// at once or drops it; a stream (TCP, QUIC) under congestion would hold
     /// the loop until the lease drops the link, so the config check allows
     /// it over `udp/` only. Both sites must set it alike: with it at one site
-    /// only, one direction of the link stopped after about 2 s on a loaded
-    /// machine (`tests/two_sites.rs`, the ignored test), and neither site can
-    /// see the other's setting to refuse it.
+    /// only, Zenoh falls back to its standard transport without QoS, on which
+    /// one direction of the link stopped after about 2 s on a loaded
+    /// machine; each site announces its setting, and the other refuses its
+    /// samples while they differ (`crate::link`).
     pub fn zenoh_config(&self) -> Result<zenoh::Config, String> {
         let mut c = zenoh::Config::default();
         let json = |v: &[String]| serde_json::to_string(v).unwrap_or_default();
