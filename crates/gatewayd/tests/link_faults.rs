@@ -468,7 +468,10 @@ fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
             rows[first].sequence
         );
         let real = rows[first..].iter().filter(|r| r.flags & REAL != 0).count();
-        assert!(real > 1000, "{what}: {real} real samples once the sites agree");
+        assert!(
+            real > 1000,
+            "{what}: {real} real samples once the sites agree"
+        );
     }
 }
 
