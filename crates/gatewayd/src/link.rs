@@ -33,8 +33,12 @@
 //! (`link.low-latency`). Zenoh negotiates its low-latency transport only
 //! where both ends ask for it, and a site that asks disables QoS, as Zenoh
 //! requires: with the setting at one site only, the link falls back to the
-//! standard transport without QoS, on which a direction stopped after about
-//! 2 s under load here. Neither site can see that in Zenoh, so the receiving
+//! standard transport without QoS. On that transport one direction of the
+//! link stopped within 0.5 to 2 s under load here, silently (its sender
+//! counting every sample relayed, no error at either end): with the setting
+//! at one site, and with QoS turned off at both for the experiment (3 runs
+//! of 3 over UDP, 1 of 3 over TCP, beside the other two-site tests). Neither
+//! site can see the fallback in Zenoh, so the receiving
 //! site compares the other's announcement with its own setting and, while
 //! they differ, refuses that session's samples, counted (`mismatched`) and
 //! logged as an error naming `link.low-latency`: the stream is lost (the
