@@ -1,6 +1,8 @@
 //! The link between sites under faults: hostile payloads and a flood on the
 //! key expression, the link cut (a blackhole: the lease expires) and
-//! restored, and the other site's gateway killed and restarted. Each time
+//! restored, the other site's gateway killed and restarted (over TCP, and
+//! over UDP on the low-latency transport), and the sites disagreeing on
+//! `link.low-latency`. Each time
 //! the robot receives only finite values inside the envelope, every
 //! delivered sequence once, and the stream resumes without a restart.
 
@@ -267,6 +269,20 @@ impl Blackhole {
     }
 }
 
+/// Both sites' gateways (the robot's first) and their peers (the robot,
+/// the operator), each peer sending [`SAMPLES`] once it sees the other.
+fn start_sites(scene: &Scene, configs: &[PathBuf; 2]) -> ([Proc; 2], [Proc; 2]) {
+    let gateways = [
+        scene.gateway_named(&configs[0], "gatewayd-robot-site"),
+        scene.gateway_named(&configs[1], "gatewayd-operator-site"),
+    ];
+    let peers = [(0, "robot"), (1, "operator")].map(|(site, side)| {
+        let args = recorded(scene, side, clean_args(SAMPLES, true));
+        spawn_peer(scene, &configs[site], side, &args)
+    });
+    (gateways, peers)
+}
+
 /// The two sites through the blackhole, each peer sending 12 s: `fault`
 /// strikes 2 s in, given both gateways and their configs (robot's site
 /// first). Returns what each peer received and the robot site's last stats.
@@ -284,14 +300,7 @@ fn cut_and_restore(
         &format!("tcp/127.0.0.1:{}", hole.port),
         "",
     );
-    let mut gateways = [
-        scene.gateway_named(&configs[0], "gatewayd-robot-site"),
-        scene.gateway_named(&configs[1], "gatewayd-operator-site"),
-    ];
-    let rb = recorded(&scene, "robot", clean_args(SAMPLES, true));
-    let op = recorded(&scene, "operator", clean_args(SAMPLES, true));
-    let mut robot = spawn_peer(&scene, &configs[0], "robot", &rb);
-    let mut operator = spawn_peer(&scene, &configs[1], "operator", &op);
+    let (mut gateways, [mut robot, mut operator]) = start_sites(&scene, &configs);
     // Both peers are sending once the robot's gateway logs the stream.
     gateways[0].wait_for_log(&scene, "stream started");
     std::thread::sleep(Duration::from_millis(2000));
@@ -427,14 +436,7 @@ fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
     let endpoint = format!("udp/127.0.0.1:{}", free_port("udp"));
     let configs = site_configs(&scene, "event", &endpoint, &endpoint, "");
     append_to_link(&configs[0], "low-latency = true");
-    let mut gateways = [
-        scene.gateway_named(&configs[0], "gatewayd-robot-site"),
-        scene.gateway_named(&configs[1], "gatewayd-operator-site"),
-    ];
-    let rb = recorded(&scene, "robot", clean_args(SAMPLES, true));
-    let op = recorded(&scene, "operator", clean_args(SAMPLES, true));
-    let mut robot = spawn_peer(&scene, &configs[0], "robot", &rb);
-    let mut operator = spawn_peer(&scene, &configs[1], "operator", &op);
+    let (mut gateways, [mut robot, mut operator]) = start_sites(&scene, &configs);
     const NAMED: &str = "link.low-latency differs between the sites";
     for gw in &gateways {
         gw.wait_for_log(&scene, NAMED);
@@ -442,8 +444,14 @@ fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
     // The peers find each other over the link's presence and send; both
     // streams are refused meanwhile.
     std::thread::sleep(Duration::from_millis(3000));
+    // A fixed config is a clean restart (SIGTERM: the session closes). A
+    // site on the standard transport without QoS killed instead stalled
+    // the other's one Zenoh worker for 5 s here (Zenoh blocking on a
+    // message to the dead session), and its next session was not heard.
     append_to_link(&configs[1], "low-latency = true");
-    restart(&scene, &mut gateways, &configs, 1);
+    gateways[1].signal(libc::SIGTERM);
+    gateways[1].wait_success(&scene);
+    gateways[1] = scene.gateway_named(&configs[1], "gatewayd-operator-site-2");
     let [g0, g1] = &mut gateways;
     scene.finish(&mut [&mut robot, &mut operator], &mut [g0, g1]);
 
@@ -473,6 +481,25 @@ fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
             "{what}: {real} real samples once the sites agree"
         );
     }
+}
+
+/// The operator's site killed and restarted over UDP on the low-latency
+/// transport (both sites), with no proxy between them: the robot's site
+/// learns of the dead session from its lease alone.
+#[test]
+fn the_operator_sites_gateway_killed_and_restarted_is_rejoined_on_the_low_latency_transport() {
+    let scene = Scene::new("link-restart-operator-ll");
+    let endpoint = format!("udp/127.0.0.1:{}", free_port("udp"));
+    let configs = site_configs(&scene, "event", &endpoint, &endpoint, "low-latency = true");
+    let (mut gateways, [mut robot, mut operator]) = start_sites(&scene, &configs);
+    gateways[0].wait_for_log(&scene, "stream started");
+    std::thread::sleep(Duration::from_millis(2000));
+    restart(&scene, &mut gateways, &configs, 1);
+    let [g0, g1] = &mut gateways;
+    scene.finish(&mut [&mut robot, &mut operator], &mut [g0, g1]);
+    check_held_then_resumed("robot", &read_rows(&scene.dir.join("robot_rx.npy")));
+    check_gap_then_resumed("operator", &read_rows(&scene.dir.join("operator_rx.npy")));
+    check_robot_site_held(&site_stats(&scene, "robot-site"));
 }
 
 /// Zenoh panics on a `ZENOH_RUNTIME` it cannot read; a gateway with a link
