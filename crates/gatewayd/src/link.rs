@@ -33,18 +33,15 @@
 //! (`link.low-latency`). Zenoh negotiates its low-latency transport only
 //! where both ends ask for it, and a site that asks disables QoS, as Zenoh
 //! requires: with the setting at one site only, the link falls back to the
-//! standard transport without QoS. On that transport one direction of the
-//! link stopped within 0.5 to 2 s under load here, silently (its sender
-//! counting every sample relayed, no error at either end): with the setting
-//! at one site, and with QoS turned off at both for the experiment (3 runs
-//! of 3 over UDP, 1 of 3 over TCP, beside the other two-site tests). Neither
-//! site can see the fallback in Zenoh, so the receiving
-//! site compares the other's announcement with its own setting and, while
-//! they differ, refuses that session's samples, counted (`mismatched`) and
-//! logged as an error naming `link.low-latency`: the stream is lost (the
-//! safe hold) from the start, not at random minutes in. A ROS 2 reader
-//! refuses a writer of incompatible QoS the same way. A sender that
-//! announces nothing (not a gateway) is judged by its samples alone.
+//! standard transport without QoS, on which one direction stopped within
+//! 0.5 to 2 s under load here, silently (`docs/performance.md`). Neither
+//! site can see the fallback in Zenoh, so the receiving site compares the
+//! other's announcement with its own setting and, while they differ,
+//! refuses that session's samples, counted (`mismatched`) and logged as an
+//! error naming `link.low-latency`: the stream is lost (the safe hold)
+//! from the start, not at random minutes in, as a ROS 2 reader refuses a
+//! writer of incompatible QoS. A sender that announces nothing (not a
+//! gateway) is judged by its samples alone.
 
 use std::cell::{Cell, RefCell};
 use std::sync::Arc;
@@ -552,7 +549,25 @@ fn receive(
 
 #[cfg(test)]
 mod tests {
-    use super::RemoteId;
+    use super::{Mismatched, RemoteId};
+
+    #[test]
+    fn only_a_session_announced_as_mismatched_is_refused_and_only_while_announced() {
+        let id = |s: &str| RemoteId::parse(s.as_bytes()).expect("valid");
+        let m = Mismatched::default();
+        assert!(!m.refuses(&id("a1")));
+        m.set(id("a1"), true);
+        m.set(id("a1"), true);
+        assert!(m.refuses(&id("a1")));
+        assert!(!m.refuses(&id("b2")));
+        m.set(id("b2"), true);
+        m.set(id("a1"), false);
+        assert!(!m.refuses(&id("a1")));
+        assert!(m.refuses(&id("b2")));
+        m.set(id("b2"), false);
+        assert!(!m.refuses(&id("b2")));
+        assert!(!m.any.load(std::sync::atomic::Ordering::Relaxed));
+    }
 
     #[test]
     fn a_remote_id_is_one_to_32_lowercase_hex_digits() {
