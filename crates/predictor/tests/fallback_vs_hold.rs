@@ -14,7 +14,10 @@ use std::path::Path;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tactile_predictor::{GpConfig, GpTarget, OnlineGpPredictor, Predictor, RefitMode};
+use tactile_predictor::{
+    DEFAULT_HALF_LIFE, DEFAULT_RESIDUAL_WINDOW, FallbackChain, GpConfig, GpTarget,
+    OnlineGpPredictor, Predictor, RefitMode, Selection, VarianceBound, ZeroOrderHold,
+};
 use tactile_signal::{Side, Trace};
 
 const LATE: u64 = 5;
@@ -37,7 +40,7 @@ impl Score {
     }
 }
 
-fn score(t: &Trace, config: GpConfig) -> Score {
+fn score(t: &Trace, gp: &mut dyn Predictor) -> Score {
     let n = t.channels();
     let std: Vec<f64> = (0..n)
         .map(|c| {
@@ -47,7 +50,6 @@ fn score(t: &Trace, config: GpConfig) -> Score {
             var.sqrt().max(1e-12)
         })
         .collect();
-    let mut gp = OnlineGpPredictor::new(n, config).expect("GP");
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut in_burst = false;
     let mut late: VecDeque<u64> = VecDeque::new();
@@ -99,15 +101,29 @@ fn score(t: &Trace, config: GpConfig) -> Score {
 
 /// The gateway's shipped GP member (`edge.toml`), refitting inline so the
 /// run is deterministic.
-fn gateway_gp(target: GpTarget) -> GpConfig {
-    GpConfig {
+fn gateway_gp(channels: usize, target: GpTarget) -> OnlineGpPredictor {
+    let config = GpConfig {
         window: 100,
         lags: 10,
         refit_every: 5000,
         refit: RefitMode::Inline,
         target,
         ..GpConfig::default()
-    }
+    };
+    OnlineGpPredictor::new(channels, config).expect("GP")
+}
+
+/// The GP and the hold under `select = "lowest-error"` (`edge.toml`'s
+/// default half-life, no variance gate): per channel, whichever has the
+/// lower recent error against the late truths.
+fn gp_or_hold(channels: usize) -> FallbackChain {
+    let members: Vec<Box<dyn Predictor>> = vec![
+        Box::new(gateway_gp(channels, GpTarget::Increment)),
+        Box::new(ZeroOrderHold::new(channels, DEFAULT_RESIDUAL_WINDOW).expect("hold")),
+    ];
+    FallbackChain::new(members, VarianceBound::Scalar(f64::MAX))
+        .and_then(|c| c.with_selection(Selection::LowestError, DEFAULT_HALF_LIFE))
+        .expect("chain")
 }
 
 fn report(what: &str, t: &Trace, s: &Score) {
@@ -138,7 +154,7 @@ fn the_gp_fallback_stays_near_the_hold_on_a_stream_with_contact_events() {
     // cent against the hold (the online choice between members is what
     // closes the gap), but it never runs away from the hold.
     let t = contact_stream();
-    let s = score(&t, gateway_gp(GpTarget::Increment));
+    let s = score(&t, &mut gateway_gp(t.channels(), GpTarget::Increment));
     report("robot side, drag against the wall (simulated)", &t, &s);
     let (gp, hold) = s.mean();
     assert!(s.substitutes > 300, "{} substitutes", s.substitutes);
@@ -147,12 +163,24 @@ fn the_gp_fallback_stays_near_the_hold_on_a_stream_with_contact_events() {
 }
 
 #[test]
+fn the_gp_chosen_per_channel_against_the_hold_is_no_worse_than_the_hold_on_contact() {
+    // Scored against the late truths, the hold takes the channels where
+    // contact makes the GP's own extrapolation worse than holding.
+    let t = contact_stream();
+    let s = score(&t, &mut gp_or_hold(t.channels()));
+    report("robot side, GP or hold per channel (lowest-error)", &t, &s);
+    let (chosen, hold) = s.mean();
+    assert!(s.substitutes > 300, "{} substitutes", s.substitutes);
+    assert!(chosen <= 1.02 * hold, "chosen {chosen} vs hold {hold}");
+}
+
+#[test]
 fn the_papers_level_target_reverts_to_the_window_mean_far_from_its_data() {
     // The paper's formulation as the fallback: after a contact event the
     // posterior mean falls back to the level before it, many standard
     // deviations from the hold. This is why the gateway regresses increments.
     let t = contact_stream();
-    let s = score(&t, gateway_gp(GpTarget::Level));
+    let s = score(&t, &mut gateway_gp(t.channels(), GpTarget::Level));
     report("robot side, level targets", &t, &s);
     let (gp, hold) = s.mean();
     assert!(gp > 2.0 * hold, "GP {gp} vs hold {hold}");
@@ -172,7 +200,7 @@ fn the_gp_fallback_beats_the_hold_on_the_real_operator_trace() {
         return;
     }
     let t = tactile_signal::read_iotactilesim(&path).expect("real trace");
-    let s = score(&t, gateway_gp(GpTarget::Increment));
+    let s = score(&t, &mut gateway_gp(t.channels(), GpTarget::Increment));
     report("operator, real trace", &t, &s);
     let (gp, hold) = s.mean();
     assert!(gp < hold, "GP {gp} vs hold {hold}");
