@@ -4,7 +4,8 @@
 //! bursty loss every sequence reaches the other site's peer exactly once,
 //! real or predicted, over TCP, UDP (also on Zenoh's low-latency transport)
 //! and QUIC, with the operator's clock
-//! seconds away from the robot's.
+//! seconds away from the robot's; and the README's two commands, the
+//! shipped site files with their demo peers.
 
 mod harness;
 
@@ -86,6 +87,43 @@ fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_spinning() {
 #[test]
 fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_low_latency() {
     two_sites("udp-ll", "udp", "event", "low-latency = true");
+}
+
+/// The README's two commands: the shipped site files with their demo
+/// peers, over the shipped link (`tcp/127.0.0.1:7447`, so not beside a
+/// running `make demo` of the two sites), each recording into this test's
+/// directory. Each site hears the other, and neither refuses anything.
+#[test]
+fn the_shipped_site_files_join_over_their_own_link() {
+    let scene = Scene::new("shipped-sites");
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut gateways = ["robot-site", "operator-site"].map(|site| {
+        let config = scene.dir.join(format!("{site}.toml"));
+        let shipped = repo.join(format!("edge-{site}.toml"));
+        let text = format!(
+            "extends = \"{}\"\n[recording]\ndirectory = \"rec-{site}\"\n",
+            shipped.display()
+        );
+        std::fs::write(&config, text).expect("site config");
+        let args = ["--demo", "--demo-duration", "4"];
+        scene.gateway_named_with(&config, &format!("gatewayd-{site}"), &args)
+    });
+    for gw in &mut gateways {
+        gw.wait_success(&scene);
+    }
+    for (site, remote) in [("robot-site", 0), ("operator-site", 1)] {
+        let stats = site_stats(&scene, site);
+        let link = stats.gateway.link;
+        assert!(link.received > 1000, "{site}: {link:?}");
+        assert!(link.relayed > 1000, "{site}: {link:?}");
+        assert_eq!(
+            link.rejected + link.mismatched + link.dropped,
+            0,
+            "{site}: {link:?}"
+        );
+        let served = &stats.directions[remote].counters;
+        assert!(served.forwarded > 500, "{site}: {served:?}");
+    }
 }
 
 /// Mutual TLS (QUIC) on loopback with certificates made here: the same

@@ -110,9 +110,17 @@ log-interval-s = 1
 
     /// A gateway logging to `<what>.log` (several gateways in one scene).
     pub fn gateway_named(&self, config: &Path, what: &str) -> Proc {
+        self.gateway_named_with(config, what, &[])
+    }
+
+    /// The same with extra arguments.
+    pub fn gateway_named_with(&self, config: &Path, what: &str, args: &[&str]) -> Proc {
         Proc::spawn(
             what,
-            Command::new(GATEWAYD).arg("--config").arg(config),
+            Command::new(GATEWAYD)
+                .arg("--config")
+                .arg(config)
+                .args(args),
             &self.dir.join(format!("{what}.log")),
         )
     }
