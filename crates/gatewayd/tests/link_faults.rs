@@ -424,6 +424,25 @@ fn append_to_link(config: &std::path::Path, line: &str) {
     std::fs::write(config, format!("{text}{line}\n")).expect("site config");
 }
 
+/// Blocks until the gateway's latest link line (one a second) counts at
+/// least `n` local samples relayed (watchdog-bounded).
+fn wait_for_relayed(scene: &Scene, gw: &Proc, n: u64) {
+    let relayed = |log: &str| {
+        let after = log.rsplit_once("relayed ")?.1;
+        let digits = after.split(|c: char| !c.is_ascii_digit()).next()?;
+        digits.parse::<u64>().ok()
+    };
+    let start = Instant::now();
+    while relayed(&gw.log_text()).is_none_or(|r| r < n) {
+        assert!(
+            start.elapsed() < scene.remaining(),
+            "watchdog: fewer than {n} samples relayed\n{}",
+            gw.log_text()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// `link.low-latency` at the robot's site only. Zenoh would fall back to
 /// its standard transport without QoS, on which the operator -> robot
 /// direction stopped after about 2 s under load. Each site refuses the
@@ -438,12 +457,14 @@ fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
     append_to_link(&configs[0], "low-latency = true");
     let (mut gateways, [mut robot, mut operator]) = start_sites(&scene, &configs);
     const NAMED: &str = "link.low-latency differs between the sites";
+    // The peers find each other over the link's presence and send: each
+    // site relays its own, and refuses what the fallen-back transport
+    // carries of the other's (a direction of it stops within a second or
+    // two here, so that may be few).
     for gw in &gateways {
         gw.wait_for_log(&scene, NAMED);
+        wait_for_relayed(&scene, gw, 1000);
     }
-    // The peers find each other over the link's presence and send; both
-    // streams are refused meanwhile.
-    std::thread::sleep(Duration::from_millis(3000));
     // A fixed config is a clean restart (SIGTERM: the session closes). A
     // site on the standard transport without QoS killed instead stalled
     // the other's one Zenoh worker for 5 s here (Zenoh blocking on a
@@ -456,7 +477,7 @@ fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
     scene.finish(&mut [&mut robot, &mut operator], &mut [g0, g1]);
 
     let robot_site = site_stats(&scene, "robot-site").gateway.link;
-    assert!(robot_site.mismatched > 1000, "{robot_site:?}");
+    assert!(robot_site.mismatched > 0, "{robot_site:?}");
     assert_eq!(robot_site.rejected, 0, "{robot_site:?}");
     // The restarted site agrees: nothing refused there, and no error.
     let operator_site = site_stats(&scene, "operator-site").gateway.link;
@@ -471,7 +492,7 @@ fn low_latency_at_one_site_only_is_refused_by_name_until_the_sites_agree() {
             .position(|r| r.flags & REAL != 0)
             .unwrap_or_else(|| panic!("{what}: no real sample once the sites agree"));
         assert!(
-            rows[first].sequence > 2000,
+            rows[first].sequence >= 1000,
             "{what}: a real sample ({}) while the sites disagreed",
             rows[first].sequence
         );
