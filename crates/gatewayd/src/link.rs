@@ -228,6 +228,12 @@ fn transport_name(low_latency: bool) -> &'static str {
     }
 }
 
+/// Sessions refused at once, at most: a real link has one other site (a
+/// session, and its successor while the lease of a dead one runs out), so
+/// more is a peer declaring tokens to flood this set, which every sample
+/// is checked against. Announcements beyond it are ignored, with a warning.
+const MISMATCHED_SESSIONS: usize = 16;
+
 /// The other site's sessions that announced a transport other than this
 /// site's, whose samples are refused meanwhile. Written by Zenoh's
 /// liveliness callback, read by its receiving thread on every sample: the
@@ -237,6 +243,8 @@ fn transport_name(low_latency: bool) -> &'static str {
 struct Mismatched {
     any: AtomicBool,
     sessions: Mutex<Vec<RemoteId>>,
+    /// Announcements left out with the set full (warned at powers of two).
+    ignored: AtomicU64,
 }
 
 impl Mismatched {
@@ -249,45 +257,59 @@ impl Mismatched {
                 .contains(from)
     }
 
-    /// Whether `session` is now refused (`present` after a Put).
-    fn set(&self, session: RemoteId, present: bool) {
+    /// Refuses `session` (`present`, after a Put) or no longer (a Delete).
+    /// False where the set is full and `session` was left out.
+    fn set(&self, session: RemoteId, present: bool) -> bool {
         let mut sessions = self
             .sessions
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         sessions.retain(|s| *s != session);
-        if present {
+        let room = sessions.len() < MISMATCHED_SESSIONS;
+        if present && room {
             sessions.push(session);
         }
         self.any.store(!sessions.is_empty(), Ordering::Release);
+        room || !present
     }
 }
 
-/// The liveliness callback of the other site's transport announcements
-/// (`<prefix>/<transport>/<zid>`): a session whose transport differs from
-/// `ours` is refused while its token lives.
+/// A transport announcement's key, `<prefix>/<transport>/<zid>`: the
+/// transport's name and the session; `None` for any other key.
+fn parse_announcement<'k>(key: &'k str, prefix: &str) -> Option<(&'k str, RemoteId)> {
+    let (theirs, zid) = key
+        .strip_prefix(prefix)?
+        .strip_prefix('/')?
+        .split_once('/')?;
+    Some((theirs, RemoteId::parse(zid.as_bytes())?))
+}
+
+/// The liveliness callback of the other site's transport announcements: a
+/// session whose transport differs from `ours` is refused while its token
+/// lives.
 fn watch_transport(
     sample: &zenoh::sample::Sample,
     prefix: &str,
     ours: &'static str,
     mismatched: &Mismatched,
 ) {
-    let announced = sample
-        .key_expr()
-        .as_str()
-        .strip_prefix(prefix)
-        .and_then(|rest| rest.strip_prefix('/'))
-        .and_then(|rest| rest.split_once('/'))
-        .and_then(|(theirs, zid)| Some((theirs, RemoteId::parse(zid.as_bytes())?)));
-    let Some((theirs, session)) = announced else {
+    let Some((theirs, session)) = parse_announcement(sample.key_expr().as_str(), prefix) else {
         return;
     };
     if theirs == ours {
         return;
     }
     let present = sample.kind() == SampleKind::Put;
-    mismatched.set(session, present);
-    if present {
+    if !mismatched.set(session, present) {
+        let ignored = mismatched.ignored.fetch_add(1, Ordering::Relaxed) + 1;
+        if ignored.is_power_of_two() {
+            tracing::warn!(
+                ignored,
+                "ignoring the transport announcement of session {session}: \
+                 {MISMATCHED_SESSIONS} sessions are refused already"
+            );
+        }
+    } else if present {
         tracing::error!(
             "link.low-latency differs between the sites: the other site's session {session} \
              sends on Zenoh's {theirs} transport, this site on the {ours} one; its samples are \
@@ -549,7 +571,7 @@ fn receive(
 
 #[cfg(test)]
 mod tests {
-    use super::{Mismatched, RemoteId};
+    use super::{MISMATCHED_SESSIONS, Mismatched, RemoteId, parse_announcement};
 
     #[test]
     fn only_a_session_announced_as_mismatched_is_refused_and_only_while_announced() {
@@ -567,6 +589,47 @@ mod tests {
         m.set(id("b2"), false);
         assert!(!m.refuses(&id("b2")));
         assert!(!m.any.load(std::sync::atomic::Ordering::Relaxed));
+    }
+
+    #[test]
+    fn a_flood_of_announcements_fills_the_mismatch_set_to_its_bound_only() {
+        let m = Mismatched::default();
+        let ids: Vec<RemoteId> = (0..3 * MISMATCHED_SESSIONS)
+            .map(|i| RemoteId::parse(format!("{i:x}").as_bytes()).expect("hex"))
+            .collect();
+        let taken = ids.iter().filter(|id| m.set(**id, true)).count();
+        assert_eq!(taken, MISMATCHED_SESSIONS);
+        assert!(m.refuses(&ids[0]));
+        assert!(!m.refuses(&ids[MISMATCHED_SESSIONS]));
+        // A session leaving makes room; leaving is always taken.
+        assert!(m.set(ids[0], false));
+        assert!(m.set(ids[MISMATCHED_SESSIONS], true));
+        assert!(m.set(ids[2 * MISMATCHED_SESSIONS], false));
+    }
+
+    #[test]
+    fn only_a_two_chunk_announcement_under_the_prefix_with_a_zenoh_id_is_read() {
+        let p = "t/robot/transport";
+        let got = parse_announcement("t/robot/transport/low-latency/1f0a", p);
+        assert_eq!(
+            got.map(|(t, id)| (t, id.to_string())),
+            Some(("low-latency", "1f0a".into()))
+        );
+        for bad in [
+            "",
+            "t/robot/transport",
+            "t/robot/transport/",
+            "t/robot/transport/standard",
+            "t/robot/transport/standard/",
+            "t/robot/transport/standard/NOT-HEX",
+            "t/robot/transport/standard/1f/0a",
+            "t/robot/transportx/standard/1f0a",
+            "t/operator/transport/standard/1f0a",
+        ] {
+            assert!(parse_announcement(bad, p).is_none(), "{bad}");
+        }
+        let long = format!("{p}/standard/{}", "a".repeat(33));
+        assert!(parse_announcement(&long, p).is_none());
     }
 
     #[test]

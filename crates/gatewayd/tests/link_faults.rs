@@ -101,6 +101,28 @@ fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+    // Transport announcements, hostile and many: keys the gateway cannot
+    // read, and a flood of sessions on another transport than its own, none
+    // of them the attacker's (whose samples stay judged by their content).
+    let prefix = format!("{key}/transport");
+    let mut announced = Vec::new();
+    let odd = [
+        "",
+        "/standard",
+        "/low-latency/NOT-HEX",
+        "/x/1f/0a",
+        "/standard/a1",
+    ];
+    let flood = (0..64).map(|i| format!("/low-latency/c{i:x}"));
+    for suffix in odd.into_iter().map(str::to_owned).chain(flood) {
+        let token = session
+            .liveliness()
+            .declare_token(format!("{prefix}{suffix}"))
+            .wait()
+            .expect("token");
+        announced.push(token);
+    }
+    gw.wait_for_log(&scene, "sessions are refused already");
     // A sample as the gateway relays one: its session's id attached.
     let attack = |s: &Sample| {
         attacker
@@ -191,7 +213,7 @@ fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot
         attack(&s);
     }
     robot.wait_success(&scene);
-    drop((attacker, other));
+    drop((attacker, other, announced));
     session.close().wait().expect("close");
     gw.signal(libc::SIGTERM);
     gw.wait_success(&scene);
@@ -199,6 +221,11 @@ fn hostile_payloads_and_a_flood_on_the_key_are_counted_and_never_reach_the_robot
     let stats = site_stats(&scene, "robot-site");
     let link = stats.gateway.link;
     assert_eq!(link.rejected, 240, "{link:?}");
+    assert_eq!(link.mismatched, 0, "{link:?}");
+    assert!(
+        gw.log_text()
+            .contains("link.low-latency differs between the sites")
+    );
     assert!(
         link.dropped > 0,
         "a flood of {flood} into a queue of 64: {link:?}"
