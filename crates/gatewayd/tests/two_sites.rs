@@ -90,8 +90,8 @@ fn every_sequence_arrives_exactly_once_across_two_sites_over_udp_low_latency() {
 }
 
 /// The README's two commands: the shipped site files with their demo
-/// peers, over the shipped link (`tcp/127.0.0.1:7447`, so not beside a
-/// running `make demo` of the two sites), each recording into this test's
+/// peers, over the shipped link (`tcp/127.0.0.1:7447`, so not while those
+/// two commands run on this machine), each recording into this test's
 /// directory. Each site hears the other, and neither refuses anything.
 #[test]
 fn the_shipped_site_files_join_over_their_own_link() {

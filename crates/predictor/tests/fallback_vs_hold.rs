@@ -40,7 +40,7 @@ impl Score {
     }
 }
 
-fn score(t: &Trace, gp: &mut dyn Predictor) -> Score {
+fn score(t: &Trace, predictor: &mut dyn Predictor) -> Score {
     let n = t.channels();
     let std: Vec<f64> = (0..n)
         .map(|c| {
@@ -59,7 +59,7 @@ fn score(t: &Trace, gp: &mut dyn Predictor) -> Score {
     for k in 0..t.len() as u64 {
         while late.front().is_some_and(|&s| s + LATE <= k) {
             let s = late.pop_front().expect("a late sample");
-            gp.correct(s, t.row(s as usize)).expect("correct");
+            predictor.correct(s, t.row(s as usize)).expect("correct");
         }
         in_burst = if in_burst {
             !rng.random_bool(0.3)
@@ -69,8 +69,8 @@ fn score(t: &Trace, gp: &mut dyn Predictor) -> Score {
         let row = t.row(k as usize);
         let lost = in_burst && k >= 300;
         if lost {
-            gp.prepare().expect("prepare");
-            gp.predict_next(k, &mut m, &mut v).expect("predict");
+            predictor.prepare().expect("prepare");
+            predictor.predict_next(k, &mut m, &mut v).expect("predict");
             assert!(m.iter().chain(&v).all(|x| x.is_finite()));
             late.push_back(k);
             substitutes += 1;
@@ -81,7 +81,7 @@ fn score(t: &Trace, gp: &mut dyn Predictor) -> Score {
                 worst = (worst.0.max(e.0.abs()), worst.1.max(e.1.abs()));
             }
         } else {
-            gp.observe(k, row).expect("observe");
+            predictor.observe(k, row).expect("observe");
             last_real.copy_from_slice(row);
         }
     }
